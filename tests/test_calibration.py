@@ -156,7 +156,7 @@ def test_missing_and_invalid_files_are_refused_clearly(tmp_path: Path,
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "cfg"))
     assert default_calibration_path() == tmp_path / "cfg" / "acef" / "leader_calibration.json"
     with pytest.raises(CalibrationMissingError,
-                       match="Create it with: acef calibrate leader --port /dev/ttyUSB0"):
+                       match="Create it with: `acef calibrate leader --port /dev/ttyUSB0`"):
         load_calibration(port="/dev/ttyUSB0")
     good = LeaderCalibration(IDS, (0.1, 0.2, 0.3), DIRECTIONS, ARM.spec.name,
                              (1020,) * 3, 4_000_000)

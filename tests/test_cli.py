@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
+import argparse
+import inspect
 import json
 import subprocess
 import sys
 
+import pytest
+
+from acef.cli.main import build_parser, run_verb
+from acef.errors import InputError, NonFiniteError
 from acef.robots import builtin_robots
 
 
@@ -87,3 +93,55 @@ def test_scripted_demos_train_and_eval(tmp_path):
     evaluated = acef("eval", str(ckpt), "--task", "lift", "--episodes", "1", "--horizon", "1")
     assert evaluated.returncode == 0, evaluated.stderr
     assert "success" in evaluated.stdout
+
+
+def test_user_errors_are_one_line_and_bugs_keep_their_traceback(capsys):
+    def bad_input(_):
+        raise InputError("unknown robot 'franka'; registered robots: panda")
+
+    assert run_verb(bad_input, argparse.Namespace()) == 2
+    err = capsys.readouterr().err
+    assert err == "acef: error: unknown robot 'franka'; registered robots: panda\n"
+
+    def safety_stop(_):
+        raise NonFiniteError("follower", "follower TCP", [float("nan")] * 3)
+
+    assert run_verb(safety_stop, argparse.Namespace()) == 2
+    assert "torque is off" in capsys.readouterr().err
+
+    def bug(_):
+        raise ValueError("an internal invariant broke")
+
+    with pytest.raises(ValueError, match="internal invariant"):
+        run_verb(bug, argparse.Namespace())
+
+
+def test_cli_defaults_are_the_librarys():
+    """Each option that stands for a library parameter defaults to that parameter's default."""
+    pytest.importorskip("torch")
+    from acef.experiments.imitation import run_imitation_experiment
+    from acef.learn import evaluate, train
+    from acef.record.session import record_sim
+    from acef.sim.session import run_teleop
+
+    def defaults(fn):
+        return {k: p.default for k, p in inspect.signature(fn).parameters.items()}
+
+    def parsed(*argv):
+        return vars(build_parser().parse_args(list(argv)))
+
+    pairs = [
+        (parsed("experiment", "imitation"), defaults(run_imitation_experiment),
+         {"demos": "n_demos", "steps": "steps", "episodes": "episodes", "seed": "seed",
+          "out": "out_dir"}),
+        (parsed("train", "d"), defaults(train),
+         {"steps": "steps", "out": "out_ckpt", "log_every": "log_every", "device": "device"}),
+        (parsed("eval", "c"), defaults(evaluate),
+         {"task": "task", "episodes": "episodes", "robot": "robot", "seed": "seed"}),
+        (parsed("record", "--out", "d"), defaults(record_sim),
+         {"rate": "rate_hz", "seed": "seed", "velocity_term": "velocity_term"}),
+        (parsed("teleop"), defaults(run_teleop), {"rate": "rate_hz", "imu": "imu_port"}),
+    ]
+    for cli, library, names in pairs:
+        for option, parameter in names.items():
+            assert cli[option] == library[parameter], (option, cli[option], library[parameter])

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import re
+import shlex
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -14,6 +16,7 @@ from acef.devices.calibration import LeaderCalibration
 from acef.devices.dynamixel import DynamixelEmulator
 from acef.devices.imu.emulator import Wt901Emulator
 from acef.devices.leader_plant import LeaderPlant
+from acef.leader import LeaderArm
 
 
 def _eventually(check: Callable[[], bool], timeout: float = 0.5) -> bool:
@@ -81,7 +84,7 @@ def test_a_missing_leader_port_fails_with_a_fix() -> None:
     checks = doctor.run_doctor("/dev/ttyUSB_acef_nope", render=False)
     port = _by_name(checks)["leader port"]
     assert port.status == "fail" and "does not exist" in port.detail
-    assert "--leader-port" in port.fix
+    assert "`acef doctor --leader PORT`" in port.fix
     assert "leader motors" not in _by_name(checks)
     assert doctor.exit_code(checks) == 1
     assert "[fail] leader port" in doctor.format_report(checks)
@@ -120,10 +123,45 @@ def test_imu_frames_are_reported() -> None:
     no_kind = doctor.check_imu("/dev/ttyUSB0", None)
     assert no_kind.status == "fail" and "wt901" in no_kind.fix
     gone = doctor.check_imu("/dev/ttyUSB_acef_nope", "wt901")
-    assert gone.status == "fail" and "--imu-port" in gone.fix
+    assert gone.status == "fail" and "`acef doctor --imu PORT --imu-kind wt901`" in gone.fix
 
 
 def test_serial_port_check_always_answers() -> None:
     check = doctor.check_serial_ports()
     assert check.status in ("ok", "warn", "fail")
     assert check.status == "ok" or check.fix
+
+
+def _suggested_commands(text: str) -> list[str]:
+    """Every `acef …` command a message quotes (in backticks), or a fix that is one."""
+    found = re.findall(r"`(acef [^`]+)`", text)
+    return found + ([text] if text.startswith("acef ") else [])
+
+
+def test_every_command_a_message_suggests_parses_with_the_real_parser(tmp_path) -> None:
+    """Doctor's fixes and the calibration's refusals quote commands; a typo in a flag name
+    would send the user to an error. Each one is parsed by `acef`'s own parser."""
+    from acef.cli.main import build_parser
+    from acef.devices.calibration import CalibrationError, LeaderCalibration, load_calibration
+
+    texts = []
+    checks = [*doctor.run_doctor("/dev/ttyUSB_acef_nope", render=False),
+              doctor.check_imu("/dev/ttyUSB0", None), doctor.check_imu("/dev/ttyUSB0", "nope"),
+              doctor.check_imu("/dev/ttyUSB_acef_nope", "wt901"),
+              doctor.check_calibration(tmp_path / "missing.json", "/dev/ttyUSB0")]
+    texts += [t for c in checks for t in (c.detail, c.fix)]
+    (tmp_path / "broken.json").write_text("{not json")
+    for path in (tmp_path / "missing.json", tmp_path / "broken.json"):
+        with pytest.raises(CalibrationError) as err:
+            load_calibration(path, "/dev/ttyUSB0")
+        texts.append(str(err.value))
+    other = LeaderCalibration((1, 2, 3), (0.0, 0.0, 0.0), (1, 1, 1), "another_arm",
+                              (1020,) * 3, 4_000_000)
+    with pytest.raises(CalibrationError) as err:
+        other.check_spec(LeaderArm().spec)
+    texts.append(str(err.value))
+    commands = [c for t in texts for c in _suggested_commands(t)]
+    assert len(commands) >= 6, commands
+    parser = build_parser()
+    for command in commands:
+        parser.parse_args(shlex.split(command)[1:])  # SystemExit(2) on an unknown flag

@@ -53,6 +53,9 @@ def test_experiment_is_reproducible_with_a_seed():
     def once() -> dict:
         result = dragging.run_dragging(trials=1, seed=3, max_seconds=12.0)
         result["params"].pop("wall_seconds")
+        for rows in result["trials_detail"].values():
+            for row in rows:
+                row.pop("loop")  # wall-clock figures
         return result
 
     first, second = once(), once()

@@ -29,10 +29,12 @@ def test_tip_force_is_rendered_through_the_jacobian_transpose():
     np.testing.assert_allclose(tau, leader.arm.jacobian(q).T @ force, atol=1e-12)
 
 
-def test_torques_stay_within_the_motor_limit_and_nan_never_reaches_the_motors():
+def test_torques_stay_within_the_motor_limit_and_nan_is_not_hidden():
+    """A NaN force gives a NaN torque, not a silent 0 that would drop the arm; the loop and
+    the drivers refuse it (tests/test_loop_hardening.py, tests/test_leader_hw.py)."""
     leader = SimulatedLeader()
     renderer = HapticRenderer(leader.arm)
     tau = renderer.torque(np.array([0.0, 0.5, 0.5]), np.zeros(3), np.array([100.0, 0, -100.0]))
     assert np.all(np.abs(tau) <= leader.arm.torque_limit)
     tau = renderer.torque(np.array([0.0, 0.5, 0.5]), np.zeros(3), np.array([np.nan, 0, 0]))
-    assert np.all(np.isfinite(tau))
+    assert np.isnan(tau).any()

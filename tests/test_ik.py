@@ -172,3 +172,22 @@ def test_table_collision_limit_keeps_links_above_table():
     for _ in range(1500):
         ik.step(target, quat, DT)
     assert ik.tcp_pose()[0][2] > -0.112
+
+
+@pytest.mark.parametrize("name,collision", [("panda", False), ("ur5e", False),
+                                            ("kinova3", True)])
+def test_direct_daqp_step_matches_mink_and_qpsolvers(name, collision):
+    """acef's bounded QP (limits as DAQP simple bounds) is the same problem as mink's: from
+    the same configuration both take the same step, also where the limits are active."""
+    spec = get_spec(name)
+    fast = AugmentedIK(spec, IKConfig(table_collision=collision))
+    reference = AugmentedIK(spec, IKConfig(table_collision=collision, solver="daqp"))
+    pos0, quat = fast.tcp_pose()
+    worst = 0.0
+    for k in range(300):  # a fast reach down and sideways: velocity and table limits bind
+        target = pos0 + np.array([0.25 * np.sin(k / 40), 0.2, -0.6 * k / 300])
+        reference.configuration.update(fast.configuration.q.copy())
+        q_fast = fast.step(target, quat, DT).copy()
+        q_reference = reference.step(target, quat, DT)
+        worst = max(worst, float(np.max(np.abs(q_fast - q_reference))))
+    assert worst < 1e-9, worst

@@ -192,14 +192,17 @@ def test_clip_torque_never_exceeds_the_limit() -> None:
         np.testing.assert_array_equal(out[inside], tau[inside])
         np.testing.assert_array_equal(out[~inside], np.sign(tau[~inside]) * lim)
     out = ARM.clip_torque([np.inf, -np.inf, np.nan])
-    np.testing.assert_array_equal(out, [lim, -lim, 0.0])
+    np.testing.assert_array_equal(out[:2], [lim, -lim])
+    assert np.isnan(out[2])  # not hidden as a 0 that would drop the arm
 
 
-def test_simulator_clips_motor_torque() -> None:
+def test_simulator_clips_motor_torque_and_refuses_nan() -> None:
     sim = SimulatedLeader(SPEC)
-    sim.step(np.array([50.0, -50.0, np.nan]))
+    sim.step(np.array([50.0, -50.0, 0.0]))
     lim = SPEC.motor.torque_limit
     np.testing.assert_array_equal(sim.data.ctrl, [lim, -lim, 0.0])
+    with pytest.raises(ValueError, match="non-finite motor torque"):
+        sim.step(np.array([0.0, 0.0, np.nan]))
 
 
 def test_current_model_matches_calibration_and_round_trips() -> None:

@@ -20,6 +20,7 @@ from acef.devices.calibration import (
 from acef.devices.dynamixel import DynamixelBus, DynamixelEmulator
 from acef.devices.leader_hw import DynamixelLeader, open_leader
 from acef.devices.leader_plant import LeaderPlant, holding_hand
+from acef.errors import NonFiniteError
 from acef.leader import LeaderArm, SimulatedLeader
 
 IDS = (1, 2, 3)
@@ -158,11 +159,21 @@ def test_without_torque_the_arm_falls(emu: DynamixelEmulator, plant: LeaderPlant
 def test_command_torque_is_clipped_and_mapped_to_motor_current(emu: DynamixelEmulator,
                                                                plant: LeaderPlant) -> None:
     with _leader(emu) as leader:
-        leader.command_torque(np.array([10.0, -0.2, np.nan]))
+        leader.command_torque(np.array([10.0, -0.2, 0.1]))
         arm = leader.arm
         expected = np.array(DIRECTIONS) * arm.torque_to_current(
-            [arm.torque_limit, -0.2, 0.0])
+            [arm.torque_limit, -0.2, 0.1])
         assert _eventually(lambda: np.allclose(plant.currents(), expected, atol=3e-3))
+
+
+def test_a_non_finite_torque_puts_the_motors_torque_off(emu: DynamixelEmulator) -> None:
+    with _leader(emu) as leader:
+        leader.command_torque(np.array([0.0, 0.1, 0.1]))
+        assert _eventually(lambda: _torque(emu) == [1, 1, 1])
+        with pytest.raises(NonFiniteError, match="leader torque"):
+            leader.command_torque(np.array([0.0, np.nan, 0.1]))
+        assert _torque(emu) == [0, 0, 0]
+        assert not leader.armed
 
 
 def test_safe_stop_turns_torque_off(emu: DynamixelEmulator) -> None:
@@ -201,7 +212,7 @@ def test_refuses_when_the_arm_disagrees_with_the_calibration(emu: DynamixelEmula
         pass
     msg = str(info.value)
     assert "leader arm reads q=" in msg and "outside" in msg and "joint(s) [1]" in msg
-    assert f"re-run calibration: acef calibrate leader --port {emu.port}" in msg
+    assert f"re-run calibration: `acef calibrate leader --port {emu.port}`" in msg
     assert _torque(emu) == [0, 0, 0]  # refused before torque on
 
 

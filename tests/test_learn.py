@@ -17,6 +17,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from acef.errors import InputError  # noqa: E402
+from acef.experiments.imitation import run_imitation_experiment  # noqa: E402
 from acef.learn.act import ACT, TemporalEnsembler, act_loss, tiny_config  # noqa: E402
 from acef.learn.data import DemoDataset  # noqa: E402
 from acef.learn.evaluate import (  # noqa: E402
@@ -26,7 +28,6 @@ from acef.learn.evaluate import (  # noqa: E402
     evaluate,
     evaluate_policy,
 )
-from acef.learn.experiment import run_imitation_experiment  # noqa: E402
 from acef.learn.scripted import CONTACT_FACTOR, scripted_lift_demos  # noqa: E402
 from acef.learn.sim import Instance  # noqa: E402
 from acef.learn.teleop import teleop_demos  # noqa: E402
@@ -187,7 +188,7 @@ def test_dataset_chunks_pad_past_the_episode_end(few_demos: dict) -> None:
     torch.testing.assert_close(last["actions"][3:], last["actions"][2].expand(7, -1))
     np.testing.assert_allclose(ds.stats.norm_state(np.concatenate(ds.states)).mean(0), 0,
                                atol=1e-9)
-    with pytest.raises(KeyError, match="no keys"):
+    with pytest.raises(InputError, match="no keys"):
         DemoDataset(few_demos["path"], ("robot/nothing",), cfg.action_keys, 10)
 
 
@@ -279,16 +280,10 @@ def test_imitation_experiment_teleop_end_to_end(tmp_path) -> None:
     assert any("lift ff: collection" in n for n in out["notes"])
 
 
-def test_no_successful_demonstrations_is_reported_not_trained(tmp_path, monkeypatch) -> None:
-    import acef.learn.experiment as experiment
-
-    def failing(task, n, out, feedback, seed, robot, **kw):
-        return {"demo_times_s": [], "times_s": [40.0] * n, "success_rate": 0.0, "demos": 0,
-                "attempts": n, "wall_seconds": 0.0}
-
-    monkeypatch.setattr(experiment, "teleop_demos", failing)
+def test_no_successful_demonstrations_is_reported_not_trained(tmp_path) -> None:
+    """Attempts cut at 0.3 s of simulated time cannot wipe anything: nothing to train on."""
     out = run_imitation_experiment(n_demos=3, steps=5, episodes=1, out_dir=tmp_path,
-                                   tasks=("wipe",), progress=False)
+                                   tasks=("wipe",), progress=False, max_seconds=0.3)
     for row in out["rows"]:
         assert row["skipped"] == "no successful demonstrations (0 of 3 attempts)"
         assert "full" not in row and not (tmp_path / "wipe" / row["arm"] / "policy.pt").exists()

@@ -17,6 +17,7 @@ from test_record_support import (
     synthetic_frame,
 )
 
+from acef.errors import InputError
 from acef.record import (
     DatasetReader,
     DatasetWriter,
@@ -160,7 +161,7 @@ def test_reopening_appends_and_checks_compatibility(recorded):
         DatasetWriter(path, ENV_ARGS, BOX_XML, box_features(model, (8, 8)))
     with DatasetWriter(path, ENV_ARGS, BOX_XML) as writer:  # features adopted from the file
         assert writer.num_episodes == 3
-        with pytest.raises(RuntimeError, match="another process"):
+        with pytest.raises(InputError, match="another process"):
             DatasetWriter(path, ENV_ARGS, BOX_XML)
         assert writer.begin_episode({"task": "more"}) == 3
         record_box_episode(writer, model, features, 3, 4)

@@ -8,13 +8,18 @@ import logging
 import numpy as np
 import pytest
 
-from acef.experiments.task_teleop import build_task_teleop, run_trial
 from acef.feedback.spring import FeedbackConfig
-from acef.operator.strategies import STRATEGIES, behaviour_for
+from acef.operator.strategies import SENSES, behaviour_for
+from acef.sim.builder import TaskOperator, build_sim_teleop
 from acef.sim.follower import SimFollower
 from acef.sim.tasks import make_task
+from acef.sim.trial import run_trial
 
 logging.getLogger("acef.teleop").setLevel(logging.ERROR)  # missed deadlines are not at issue
+
+
+def _system(task: str, senses: str, **kwargs):
+    return build_sim_teleop("panda", TaskOperator(senses), task, **kwargs)
 
 
 def _tick_until(system, done, max_seconds: float) -> None:
@@ -41,10 +46,10 @@ def _reachable_objects(obj, depth: int = 0, seen: set | None = None):
             yield from _reachable_objects(item, depth + 1, seen)
 
 
-@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("strategy", SENSES)
 def test_operator_acts_only_through_the_leader(strategy, monkeypatch):
     """The operator holds no follower, and the follower is stepped once per loop tick only."""
-    system = build_task_teleop("panda", "lift", strategy, seed=3)
+    system = _system("lift", strategy, seed=3)
     assert not any(isinstance(o, SimFollower) for o in _reachable_objects(system.operator))
     calls = {"step": 0, "grip": 0}
     step, grip = system.follower.step, system.follower.set_gripper
@@ -76,14 +81,14 @@ def test_operator_acts_only_through_the_leader(strategy, monkeypatch):
 
 def test_unknown_strategy_and_task_are_refused():
     with pytest.raises(ValueError, match="valid: force, vision"):
-        build_task_teleop("panda", "lift", "telepathy")
+        _system("lift", "telepathy")
     with pytest.raises(ValueError, match="no simulated operator"):
         behaviour_for(make_task("practice"), "force")
 
 
 def test_vision_hides_the_obstacle_and_sees_nothing_in_the_dark():
-    lit = build_task_teleop("panda", "box_dragging", "vision", seed=1)
-    dark = build_task_teleop("panda", "box_dragging", "force", seed=1, lights_on=False)
+    lit = _system("box_dragging", "vision", seed=1)
+    dark = _system("box_dragging", "force", seed=1, lights_on=False)
     assert not lit.operator.vision.visible("drag_obstacle")
     assert lit.operator.vision.visible("drag_block")
     assert not dark.operator.vision.visible("drag_block")
@@ -96,20 +101,19 @@ def test_vision_hides_the_obstacle_and_sees_nothing_in_the_dark():
 def test_force_strategy_orders_blocks_by_feel_without_the_scale():
     """Lift, feel, put back: the order felt is the true one, before any use of the balance
     (this operator then doubts its two heaviest and checks them on the balance anyway)."""
-    system = build_task_teleop("panda", "box_stacking", "force", seed=3)
+    system = _system("box_stacking", "force", seed=3)
     _tick_until(system, lambda: "felt_order" in system.operator.notes, 60.0)
     assert system.operator.notes["felt_order"] == system.task.order()
     assert system.task.metrics()["scale_uses"] == 0
 
 
 def test_vision_strategy_weighs_on_the_scale():
-    system = build_task_teleop("panda", "box_stacking", "vision", FeedbackConfig(enabled=False),
-                               seed=1)
+    system = _system("box_stacking", "vision", feedback=FeedbackConfig(enabled=False), seed=1)
     _tick_until(system, lambda: system.task.metrics()["scale_uses"] >= 1, 40.0)
 
 
 def test_force_strategy_stops_dragging_before_the_line_in_the_dark():
-    system = build_task_teleop("panda", "box_dragging", "force", seed=1, lights_on=False)
+    system = _system("box_dragging", "force", seed=1, lights_on=False)
     result = run_trial(system, 25.0)
     assert result["success"], result
     assert -0.05 <= result["stop_distance_m"] <= 0.002
@@ -118,8 +122,10 @@ def test_force_strategy_stops_dragging_before_the_line_in_the_dark():
 
 def test_trials_are_reproducible():
     def once() -> dict:
-        return run_trial(build_task_teleop("panda", "box_dragging", "vision",
-                                           FeedbackConfig(enabled=False), seed=2), 25.0)
+        system = _system("box_dragging", "vision", feedback=FeedbackConfig(enabled=False), seed=2)
+        result = run_trial(system, 25.0)
+        del result["loop"]  # wall-clock figures
+        return result
 
     assert once() == once()
 
@@ -133,8 +139,8 @@ def test_mopping_feedback_presses_lighter_but_its_touchdown_peaks():
     operator's, who presses deeper on average. The paper reports a lower ratio with ACE-F.
     """
     def mop(strategy: str, feedback: bool) -> dict:
-        system = build_task_teleop("panda", "table_mopping", strategy,
-                                   FeedbackConfig(enabled=feedback), seed=0)
+        system = _system("table_mopping", strategy, feedback=FeedbackConfig(enabled=feedback),
+                         seed=0)
         return run_trial(system, 30.0, stop_on_success=False)
 
     felt, seen = mop("force", True), mop("vision", False)

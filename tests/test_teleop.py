@@ -8,8 +8,8 @@ import pytest
 from acef.feedback import VELOCITY_TERMS, FeedbackConfig
 from acef.robots import get_spec
 from acef.robots.scene import TableLayout
-from acef.teleop.demo import run_demo
-from acef.teleop.sim_system import build_sim_teleop
+from acef.sim.builder import ScriptedPlan, build_sim_teleop
+from acef.sim.demo import run_demo
 
 LAYOUT = TableLayout()
 TABLE = LAYOUT.table_top_in_base
@@ -20,7 +20,7 @@ def _run(system, seconds: float) -> dict[str, list]:
     out: dict[str, list] = {}
     for _ in range(round(seconds / system.loop.dt)):
         tick = system.loop.tick()
-        felt = system.workspace.direction_to_robot(system.rig.hand.felt_force)
+        felt = system.workspace.direction_to_robot(system.operator.hand.felt_force)
         out.setdefault(system.rig.label, []).append(
             (felt, tick.leader_torque, tick.feedback.force)
         )
@@ -28,8 +28,8 @@ def _run(system, seconds: float) -> dict[str, list]:
 
 
 def _press_plan(depths):
-    def plan(home):
-        c = np.array([home[0], 0.0, TABLE])
+    def plan(home, table):
+        c = np.array([home[0], 0.0, table])
         steps = [(1.0, c + [0, 0, 0.03], "approach", 1.0)]
         for i, d in enumerate(depths):
             steps.append((0.6, c - [0, 0, d], f"go{i}", 1.0))
@@ -44,8 +44,8 @@ def _mean_felt(log, label, last=300):
 
 @pytest.fixture(scope="module")
 def press_log():
-    system = build_sim_teleop(get_spec("panda"), _press_plan([0.01, 0.03, 0.05]))
-    return _run(system, system.rig.script.duration)
+    system = build_sim_teleop(get_spec("panda"), ScriptedPlan(_press_plan([0.01, 0.03, 0.05])))
+    return _run(system, system.duration)
 
 
 def test_pressing_into_the_table_is_felt_as_a_growing_upward_force(press_log):
@@ -55,22 +55,22 @@ def test_pressing_into_the_table_is_felt_as_a_growing_upward_force(press_log):
 
 
 def test_free_motion_feels_nearly_free():
-    def plan(home):
+    def plan(home, table):
         side = np.array([0.0, 0.15, 0.0])
         return [(0.5, home, "rest", 1.0), (0.6, home + side, "fast", 1.0),
                 (0.6, home - side, "fast", 1.0), (0.6, home + side, "fast", 1.0),
                 (0.5, home, "back", 1.0)]
-    system = build_sim_teleop(get_spec("panda"), plan)
-    log = _run(system, system.rig.script.duration)
+    system = build_sim_teleop(get_spec("panda"), ScriptedPlan(plan))
+    log = _run(system, system.duration)
     rendered = np.array([np.linalg.norm(r) for _, _, r in log["fast"]])
     assert np.sqrt(np.mean(rendered**2)) < 0.3
 
 
 def _hold_payload(mass: float) -> float:
     """The follower holds a payload its controller does not know about (a grasped block)."""
-    def plan(home):
+    def plan(home, table):
         return [(1.5, home, "hold", 1.0)]
-    system = build_sim_teleop(get_spec("panda"), plan)
+    system = build_sim_teleop(get_spec("panda"), ScriptedPlan(plan))
     follower = system.follower
     body = follower.model.site_bodyid[follower.index.tcp_site]
     follower.data.xfrc_applied[body, 2] = -mass * 9.81
@@ -85,9 +85,10 @@ def test_heavier_payload_gives_a_larger_downward_cue():
 
 def test_without_feedback_only_friction_and_inertia_are_felt(press_log):
     system = build_sim_teleop(
-        get_spec("panda"), _press_plan([0.01, 0.03, 0.05]), FeedbackConfig(enabled=False)
+        get_spec("panda"), ScriptedPlan(_press_plan([0.01, 0.03, 0.05])),
+        feedback=FeedbackConfig(enabled=False),
     )
-    log = _run(system, system.rig.script.duration)
+    log = _run(system, system.duration)
     with_feedback = np.linalg.norm(_mean_felt(press_log, "hold2"))
     without = np.linalg.norm(_mean_felt(log, "hold2"))
     assert without < 0.05 * with_feedback, (without, with_feedback)
@@ -104,9 +105,10 @@ def test_demo_feedback_follows_the_true_contact_force(robot, tmp_path):
 @pytest.mark.parametrize("term", sorted(VELOCITY_TERMS))
 def test_loop_is_stable_with_every_velocity_term(term):
     system = build_sim_teleop(
-        get_spec("panda"), _press_plan([0.03]), FeedbackConfig(velocity_term=term)
+        get_spec("panda"), ScriptedPlan(_press_plan([0.03])),
+        feedback=FeedbackConfig(velocity_term=term),
     )
-    log = _run(system, system.rig.script.duration)
+    log = _run(system, system.duration)
     limit = system.loop.arm.torque_limit
     torques = np.array([t for entries in log.values() for _, t, _ in entries])
     assert np.all(np.isfinite(torques))

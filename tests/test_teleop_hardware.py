@@ -19,18 +19,13 @@ from acef.devices.leader_hw import open_leader
 from acef.devices.leader_plant import LeaderPlant
 from acef.ik import AugmentedIK
 from acef.leader.sim import SimulatedLeader
-from acef.retarget import WorkspaceMap
+from acef.retarget import Clutch, WorkspaceMap
 from acef.robots import get_spec
 from acef.robots.scene import TableLayout
+from acef.sim.builder import ScriptedPlan, build_sim_teleop, scripted_operator, start_tip
 from acef.sim.follower import SimFollower
+from acef.teleop.loop import TeleopLoop
 from acef.teleop.session import FixedOrientation
-from acef.teleop.sim_system import (
-    assemble_loop,
-    build_sim_teleop,
-    leader_pose_for_tip,
-    scripted_operator,
-    start_tip,
-)
 
 LAYOUT = TableLayout()
 TABLE = LAYOUT.table_top_in_base
@@ -38,8 +33,8 @@ OFFSETS = (0.3, -1.2 + 2 * math.pi, 2.0)  # how the horns happen to sit on the m
 DIRECTIONS = (1, -1, 1)
 
 
-def press_plan(home):
-    c = np.array([home[0], 0.0, TABLE])
+def press_plan(home, table):
+    c = np.array([home[0], 0.0, table])
     return [(1.0, c + [0, 0, 0.03], "approach", 1.0), (0.8, c - [0, 0, 0.04], "press", 1.0),
             (0.8, c - [0, 0, 0.04], "hold", 1.0)]
 
@@ -56,20 +51,20 @@ def _felt_in_hold(loop, operator, workspace, seconds: float) -> np.ndarray:
 def test_emulated_hardware_path_gives_the_same_contact_cue(tmp_path):
     spec = get_spec("panda")
     # the pure simulation
-    system = build_sim_teleop(spec, press_plan)
-    duration = system.rig.script.duration
-    pure = _felt_in_hold(system.loop, system.rig.operator, system.workspace, duration)
+    system = build_sim_teleop(spec, ScriptedPlan(press_plan))
+    duration = system.duration
+    pure = _felt_in_hold(system.loop, system.operator, system.workspace, duration)
 
     # the same operator on the emulated Dynamixel leader
     follower = SimFollower(spec)
     ik = AugmentedIK(spec)  # built before the leader arms its bus watchdog
     home_tcp = ik.tcp_pose()[0]
     sim = SimulatedLeader(timestep=0.001)
-    start = leader_pose_for_tip(sim.arm, start_tip(home_tcp, TABLE, 1.5), np.array([0, 0.3, 0.3]))
+    start = sim.arm.pose_for_tip(start_tip(home_tcp, TABLE, 1.5))
     sim.reset(start)
     operator = scripted_operator(
-        sim.arm, start, WorkspaceMap.anchored(sim.arm.fk(start), home_tcp, 1.5),
-        press_plan(home_tcp),
+        ScriptedPlan(press_plan), WorkspaceMap.anchored(sim.arm.fk(start), home_tcp, 1.5),
+        sim.arm.fk(start), TABLE, home_tcp,
     )
     plant = LeaderPlant(
         sim, offsets=OFFSETS, directions=DIRECTIONS,
@@ -90,9 +85,9 @@ def test_emulated_hardware_path_gives_the_same_contact_cue(tmp_path):
         ) as leader,
     ):
         np.testing.assert_allclose(leader.read().q, start, atol=3e-3)
-        loop, workspace = assemble_loop(
-            leader, sim.arm, FixedOrientation(), follower, spec, ik=ik
-        )
+        workspace = WorkspaceMap.anchored(sim.arm.fk(leader.read().q), home_tcp, 1.5)
+        loop = TeleopLoop.anchored(leader, sim.arm, FixedOrientation(), follower, ik,
+                                   Clutch(workspace))
         emulated = _felt_in_hold(loop, operator, workspace, duration)
         loop.stop()
         torque_enable = [emulator.register(i, "torque_enable") for i in (1, 2, 3)]

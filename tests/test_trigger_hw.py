@@ -30,10 +30,11 @@ from acef.devices.leader_hw import (
 from acef.devices.leader_plant import LeaderPlant
 from acef.ik import AugmentedIK
 from acef.leader import LeaderArm
+from acef.retarget import Clutch, WorkspaceMap
 from acef.robots import get_spec
 from acef.sim.follower import SimFollower
+from acef.teleop.loop import TeleopLoop
 from acef.teleop.session import FixedOrientation
-from acef.teleop.sim_system import assemble_loop
 
 LEADER_IDS = (1, 2, 3)
 TRIGGER_ID = 4
@@ -136,11 +137,12 @@ def test_trigger_position_is_the_followers_gripper_closure(tmp_path, emu: Dynami
     follower.set_gripper = lambda c: (gripper.append(c), follower_set(c))[1]  # type: ignore
     path = _calibration_files(tmp_path)
     with open_leader(emu.port, calibration_path=path, trigger_id=TRIGGER_ID, **BUS) as leader:
-        assert leader.hand is not None
+        assert leader.trigger is not None
         np.testing.assert_allclose(leader.read().q, POSE, atol=3e-3)
-        loop, _ = assemble_loop(
-            leader, LeaderArm(), FixedOrientation(), follower, spec, hand=leader.hand, ik=ik
-        )
+        arm = LeaderArm()
+        clutch = Clutch(WorkspaceMap.anchored(arm.fk(leader.read().q), ik.tcp_pose()[0]))
+        loop = TeleopLoop.anchored(leader, arm, FixedOrientation(), follower, ik, clutch,
+                                   gripper_input=leader.trigger)
         seen = {}
         for label, rad in [("open", OPEN_RAD), ("half", (OPEN_RAD + CLOSED_RAD) / 2 - math.pi),
                            ("closed", CLOSED_RAD + 2 * math.pi), ("again", OPEN_RAD)]:

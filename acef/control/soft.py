@@ -12,7 +12,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from acef.robots.model import RobotIndex
+from acef.robots.model import RobotIndex, as_slice
 from acef.robots.spec import RobotSpec
 
 
@@ -23,6 +23,7 @@ class SoftController:
         self.kp = spec.kp * gain_scale
         self.kd = spec.kd * np.sqrt(gain_scale)
         self.index = index
+        self._qpos, self._dof = as_slice(index.qpos), as_slice(index.dof)  # views, not copies
         self.limits = index.torque_limits
         self.torque = np.zeros(spec.dof)
         self._acc = np.zeros(0)
@@ -37,15 +38,15 @@ class SoftController:
         qdd_target: np.ndarray | None = None,
     ) -> np.ndarray:
         """Joint torques for the current state; M and `qfrc_bias` must be fresh (mj_step1)."""
-        index = self.index
-        q = data.qpos[index.qpos]
-        qd = data.qvel[index.dof]
-        tau = self.kp * (q_target - q) + self.kd * (qd_target - qd) + data.qfrc_bias[index.dof]
+        dof = self._dof
+        q = data.qpos[self._qpos]
+        qd = data.qvel[dof]
+        tau = self.kp * (q_target - q) + self.kd * (qd_target - qd) + data.qfrc_bias[dof]
         if qdd_target is not None:
             if self._acc.size != model.nv:
                 self._acc, self._inertial = np.zeros(model.nv), np.zeros(model.nv)
-            self._acc[index.dof] = qdd_target
+            self._acc[dof] = qdd_target
             mujoco.mj_mulM(model, data, self._inertial, self._acc)
-            tau += self._inertial[index.dof]
-        np.clip(tau, -self.limits, self.limits, out=self.torque)
+            tau += self._inertial[dof]
+        np.minimum(np.maximum(tau, -self.limits, out=self.torque), self.limits, out=self.torque)
         return self.torque

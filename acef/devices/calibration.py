@@ -32,8 +32,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from acef.devices.commands import calibrate_command, doctor_command
 from acef.devices.dynamixel.bus import BusFault, DynamixelBus
 from acef.devices.dynamixel.control_table import MODEL_NUMBER
+from acef.errors import DeviceError
 from acef.leader.spec import LeaderSpec, load_leader_spec
 
 FILE_VERSION = 1
@@ -53,7 +55,7 @@ POSITIVE_MOTION = (
 )
 
 
-class CalibrationError(RuntimeError):
+class CalibrationError(DeviceError):
     """A calibration could not be made, loaded, or does not fit the arm; the message says how."""
 
 
@@ -64,10 +66,6 @@ class CalibrationMissingError(CalibrationError, FileNotFoundError):
 class CalibrationMismatchError(CalibrationError):
     """The arm reads a pose the calibration says is impossible (wrong file, slipped horn)."""
 
-
-def calibrate_command(port: str | None = None) -> str:
-    """The command line that creates a calibration (quoted in every refusal)."""
-    return f"acef calibrate leader --port {port or 'PORT'}"
 
 
 def default_calibration_path() -> Path:
@@ -140,7 +138,7 @@ class LeaderCalibration:
         def bad(field: str, why: str) -> CalibrationError:
             return CalibrationError(
                 f"{where}invalid calibration field '{field}' ({why}); re-run calibration: "
-                f"{calibrate_command()}"
+                f"`{calibrate_command()}`"
             )
 
         if not isinstance(data, dict):
@@ -191,7 +189,7 @@ class LeaderCalibration:
         if self.leader_spec != spec.name:
             raise CalibrationMismatchError(
                 f"the calibration is for leader spec '{self.leader_spec}' but the arm in use is "
-                f"'{spec.name}'; re-run calibration: {calibrate_command()}"
+                f"'{spec.name}'; re-run calibration: `{calibrate_command()}`"
             )
         check_spec_fits(spec, len(self.ids))
 
@@ -201,7 +199,7 @@ def check_spec_fits(spec: LeaderSpec, motors: int) -> None:
     if motors != len(spec.joints.lower):
         raise CalibrationMismatchError(
             f"{motors} motors but the leader spec '{spec.name}' has {len(spec.joints.lower)} "
-            f"joints; re-run calibration: {calibrate_command()}"
+            f"joints; re-run calibration: `{calibrate_command()}`"
         )
     for j, (lo, hi) in enumerate(zip(spec.joints.lower, spec.joints.upper, strict=True)):
         if hi - lo >= TWO_PI:
@@ -219,13 +217,13 @@ def load_calibration(path: str | Path | None = None, port: str | None = None) ->
     except FileNotFoundError:
         raise CalibrationMissingError(
             f"no leader calibration at {source}; the leader arm will not start uncalibrated. "
-            f"Create it with: {calibrate_command(port)}"
+            f"Create it with: `{calibrate_command(port)}`"
         ) from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise CalibrationError(
-            f"{source}: not valid JSON ({exc}); re-run calibration: {calibrate_command(port)}"
+            f"{source}: not valid JSON ({exc}); re-run calibration: `{calibrate_command(port)}`"
         ) from None
     return LeaderCalibration.from_dict(data, str(source))
 
@@ -260,8 +258,7 @@ def _models(bus: DynamixelBus) -> tuple[int, ...]:
         if model is None:
             raise CalibrationError(
                 f"motor {dxl_id} does not answer on {bus.port_name} at {bus.baud} baud; check "
-                "its ID, baud rate and power (run `acef doctor --leader-port "
-                f"{bus.port_name}`)"
+                f"its ID, baud rate and power (run `{doctor_command(leader=bus.port_name)}`)"
             )
         if model != MODEL_NUMBER:
             raise CalibrationError(f"motor {dxl_id} is model {model}, expected XM430-W350 (1020)")

@@ -25,7 +25,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from acef.devices.calibration import CalibrationError, calibrate_command, load_calibration
+from acef.devices.calibration import CalibrationError, load_calibration
+from acef.devices.commands import calibrate_command, doctor_command
 from acef.devices.dynamixel import control_table as ct
 from acef.devices.dynamixel.bus import BusError, DynamixelBus, check_latency_timer
 
@@ -258,8 +259,8 @@ def check_leader(port: str, ids: Sequence[int] = (1, 2, 3), baud: int = 4_000_00
     """Port, USB latency timer, motors (IDs, models, baud rate) and the achieved loop rate."""
     if not os.path.exists(port):
         return [Check("leader port", "fail", f"{port} does not exist",
-                      f"pass --leader-port one of the present ports ({_port_listing()}), or "
-                      "plug in the U2D2 and check `dmesg | tail`")]
+                      f"run `{doctor_command(leader='PORT')}` with one of the present ports "
+                      f"({_port_listing()}), or plug in the U2D2 and check `dmesg | tail`")]
     checks = [Check("leader port", "ok", port)]
     info = check_latency_timer(port)
     dev = os.path.basename(os.path.realpath(port))
@@ -337,7 +338,8 @@ def check_loop_rate(port: str, ids: Sequence[int], baud: int, seconds: float = 1
             failures = bus.stats.read_failures - failures
     except BusError as exc:
         return Check("leader loop rate", "fail", f"the read+write loop stopped: {exc}",
-                     "fix the motor checks above, then run acef doctor again")
+                     f"fix the motor checks above, then run `{doctor_command(leader=port)}` "
+                     "again")
     loop = np.asarray(dts)
     hz = float(1.0 / np.median(loop))
     data = {"loop_hz_median": hz, "loop_us_p99": float(np.percentile(loop, 99) * 1e6),
@@ -368,14 +370,17 @@ def check_imu(port: str, kind: str | None, seconds: float = 0.5) -> Check:
     except ImportError:
         return Check("imu", "warn", "imu support not installed",
                      "install an acef version that includes acef.devices.imu")
-    kinds = ", ".join(sorted(imu.READERS))
+    kinds = sorted(imu.READERS)
+    with_kind = (f"name the kind, e.g. `{doctor_command(imu=port, imu_kind=kinds[0])}` "
+                 f"(kinds: {', '.join(kinds)})")
     if kind is None:
-        return Check("imu", "fail", f"no IMU kind given for {port}", f"pass --imu-kind ({kinds})")
+        return Check("imu", "fail", f"no IMU kind given for {port}", with_kind)
     if kind not in imu.READERS:
-        return Check("imu", "fail", f"unknown IMU kind {kind!r}", f"pass --imu-kind ({kinds})")
+        return Check("imu", "fail", f"unknown IMU kind {kind!r}", with_kind)
     if not os.path.exists(port):
         return Check("imu", "fail", f"{port} does not exist",
-                     f"pass --imu-port one of the present ports ({_port_listing()})")
+                     f"run `{doctor_command(imu='PORT', imu_kind=kind)}` with one of the present "
+                     f"ports ({_port_listing()})")
     try:
         with imu.open_imu(kind, port) as reader:
             first = reader.wait_for_sample(1.0)

@@ -23,16 +23,17 @@ from acef.devices.calibration import (
     CalibrationMismatchError,
     CalibrationMissingError,
     LeaderCalibration,
-    calibrate_command,
     default_calibration_path,
     load_calibration,
     read_positions,
 )
+from acef.devices.commands import calibrate_command
 from acef.devices.dynamixel.bus import DynamixelBus, PositionServo
 from acef.devices.hand.trigger import TriggerCalibration, TriggerInput, TriggerSpring
+from acef.errors import NonFiniteError
 from acef.leader.arm import LeaderArm
+from acef.leader.reading import LeaderReading
 from acef.leader.spec import LeaderSpec
-from acef.teleop.interfaces import LeaderReading
 
 LIMIT_MARGIN_RAD = 0.15
 """How far (rad, ≈ 9°) past a joint limit a start-up reading may be before it is refused: the
@@ -109,8 +110,8 @@ def load_trigger_calibration(
     return calibration, spring
 
 
-class TriggerHand:
-    """`HandInput` for the trigger servo on the leader's bus: closure from the position that
+class BusTrigger:
+    """`GripperInput` for the trigger servo on the leader's bus: closure from the position that
     came back in the leader's own sync read this tick (call after `DynamixelLeader.read`)."""
 
     def __init__(self, bus: DynamixelBus, trigger_id: int, trigger: TriggerInput) -> None:
@@ -135,9 +136,11 @@ def trigger_servo(trigger: TriggerInput) -> PositionServo:
 class DynamixelLeader:
     """`Leader` on XM430 motors: one sync read per `read`, one sync write per `command_torque`.
 
-    Use as a context manager (or `start` / `close`). `start` connects the bus if needed, checks
-    the arm against the calibration with torque off, resolves each motor's turn count once, then
-    puts the motors in current control (zero current).
+    Use as a context manager (or `start` / `close`). `connect` opens the bus, checks the arm
+    against the calibration with torque off and resolves each motor's turn count once; reads
+    work from then on. `arm_motors` puts the motors in current control (zero current) and starts the
+    bus watchdog: from then on the host must talk at least every 100 ms, so arm last, right
+    before the first tick. `start` is both.
     """
 
     def __init__(
@@ -147,10 +150,10 @@ class DynamixelLeader:
         *,
         arm: LeaderArm | None = None,
         limit_margin: float = LIMIT_MARGIN_RAD,
-        hand: TriggerHand | None = None,
+        trigger: BusTrigger | None = None,
     ) -> None:
         self.bus = bus
-        self.hand = hand  # the trigger on this bus, if any (a `HandInput` for the loop)
+        self.trigger = trigger  # the trigger on this bus, if any (a `GripperInput`)
         self.calibration = calibration
         self.arm = arm if arm is not None else LeaderArm()
         self.limit_margin = limit_margin
@@ -158,15 +161,22 @@ class DynamixelLeader:
         if tuple(bus.ids) != tuple(calibration.ids):
             raise CalibrationMismatchError(
                 f"the bus drives motors {list(bus.ids)} but the calibration is for "
-                f"{list(calibration.ids)}; re-run calibration: {calibrate_command(bus.port_name)}"
+                f"{list(calibration.ids)}; re-run calibration: "
+                f"`{calibrate_command(bus.port_name)}`"
             )
         self._turns = np.zeros(len(calibration.ids), dtype=np.int64)
         self._t0 = 0.0
-        self._started = False
+        self._connected = False
+        self.armed = False
 
     # ------------------------------------------------------------------------ lifecycle
     def start(self) -> DynamixelLeader:
         """Connect, verify the pose against the calibration (torque off), then arm the motors."""
+        return self.connect().arm_motors()
+
+    def connect(self) -> DynamixelLeader:
+        """Open the bus and verify the pose against the calibration, torque off; not armed."""
+        self.armed = False
         self.bus.__enter__()  # connects unless already connected
         self.bus.torque_off()
         raw = read_positions(self.bus)
@@ -181,12 +191,19 @@ class DynamixelLeader:
                 f"{arm.joint_lower.tolist()}..{arm.joint_upper.tolist()} (± {self.limit_margin} "
                 f"rad) at joint(s) {outside}; if the arm is within its range, the calibration "
                 "does not match it (moved horn, swapped motor, another arm); re-run calibration: "
-                f"{calibrate_command(self.bus.port_name)}"
+                f"`{calibrate_command(self.bus.port_name)}`"
             )
         self._turns = turns
-        self.bus.configure()
         self._t0 = time.perf_counter()
-        self._started = True
+        self._connected = True
+        return self
+
+    def arm_motors(self) -> DynamixelLeader:
+        """Current control at zero current, bus watchdog on: the loop must tick from now on."""
+        if not self._connected:
+            raise RuntimeError("connect the leader before arming it")
+        self.bus.configure()
+        self.armed = True
         return self
 
     def rearm(self) -> DynamixelLeader:
@@ -197,7 +214,7 @@ class DynamixelLeader:
 
     def close(self) -> None:
         """Torque off and release the port; safe to call twice."""
-        self._started = False
+        self._connected = self.armed = False
         self.bus.close()
 
     def __enter__(self) -> DynamixelLeader:
@@ -217,8 +234,9 @@ class DynamixelLeader:
 
     # ----------------------------------------------------------------------- Leader API
     def read(self) -> LeaderReading:
-        """Joint q (rad) and qd (rad/s) from one sync read; time in s since `start`."""
-        self._need_started()
+        """Joint q (rad) and qd (rad/s) from one sync read; time in s since `connect`."""
+        if not self._connected:
+            raise RuntimeError("the leader is not connected (use `with`, start() or connect())")
         pos, vel, _ = self.bus.read_state()
         cal = self.calibration
         return LeaderReading(
@@ -228,18 +246,22 @@ class DynamixelLeader:
         )
 
     def command_torque(self, tau: ArrayLike) -> None:
-        """Joint torques (N·m), clipped to the arm's limit, as motor currents in one sync write."""
-        self._need_started()
+        """Joint torques (N·m), clipped to the arm's limit, as motor currents in one sync write.
+
+        A non-finite torque is never sent: the motors go torque-off and `NonFiniteError` says so.
+        """
+        if not self.armed:
+            raise RuntimeError("the leader is not armed (use `with`, start() or arm_motors())")
+        if not np.all(np.isfinite(tau)):
+            self.safe_stop()
+            raise NonFiniteError("leader command", "leader torque", np.asarray(tau).tolist())
         amps = self.arm.torque_to_current(self.arm.clip_torque(tau))
         self.bus.write_currents(self.calibration.motor_values(amps))
 
     def safe_stop(self) -> None:
-        """Torque off; reads still work, commands raise until `start` re-checks and re-arms."""
+        """Torque off; reads still work, commands raise until `rearm` re-checks and re-arms."""
+        self.armed = False
         self.bus.torque_off()
-
-    def _need_started(self) -> None:
-        if not self._started:
-            raise RuntimeError("the leader is not started (use `with` or start())")
 
 
 def open_leader(
@@ -261,7 +283,7 @@ def open_leader(
     ``trigger_id``: a gripper trigger motor on the same bus, in current-based position mode
     springing back to its open position; its calibration is read from
     ``trigger_calibration_path`` (default: next to the leader's, see
-    `trigger_calibration_file`), and ``leader.hand`` is the loop's `HandInput`.
+    `trigger_calibration_file`), and ``leader.trigger`` is the loop's `GripperInput`.
     """
     calibration = load_calibration(calibration_path, port)
     servos, trigger = {}, None
@@ -277,5 +299,5 @@ def open_leader(
     bus = DynamixelBus(
         port, calibration.ids, baud=baud or calibration.baud, servos=servos, **bus_options
     )
-    hand = TriggerHand(bus, trigger_id, trigger) if trigger is not None else None
-    return DynamixelLeader(bus, calibration, arm=LeaderArm(spec), hand=hand)
+    bus_trigger = BusTrigger(bus, trigger_id, trigger) if trigger is not None else None
+    return DynamixelLeader(bus, calibration, arm=LeaderArm(spec), trigger=bus_trigger)

@@ -17,9 +17,8 @@ from acef.feedback.spring import FeedbackConfig
 from acef.metrics.tasks import mean_sd
 from acef.operator.hand import HandImpedance
 from acef.robots.registry import get_spec
-from acef.robots.scene import TableLayout
-from acef.teleop.demo import run_scenario, summarise
-from acef.teleop.sim_system import RobotWaypoints, build_sim_teleop
+from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, build_sim_teleop
+from acef.sim.demo import run_scenario, summarise
 
 # Table I of the paper: term -> (HF energy ratio, max local jerk, leader-only jerk anomaly %,
 # feedback correlation). Units of the jerk are not stated there.
@@ -67,8 +66,8 @@ def draw_trials(n: int, seed: int) -> list[Trial]:
     ]
 
 
-def session_plan(trial: Trial, table: float):
-    def plan(home: np.ndarray) -> RobotWaypoints:
+def session_plan(trial: Trial) -> Plan:
+    def plan(home: np.ndarray, table: float) -> RobotWaypoints:
         k = trial.tempo
         c = np.array([home[0], 0.0, table])
         z = np.array([0.0, 0.0, 1.0])
@@ -90,13 +89,12 @@ def session_plan(trial: Trial, table: float):
 
 def run_trial(robot: str, term: str, trial: Trial) -> dict:
     spec = get_spec(robot)
-    table = TableLayout().table_top_in_base
     config = FeedbackConfig(velocity_term=term)
     system = build_sim_teleop(
-        spec, session_plan(trial, table), feedback=config,
+        spec, ScriptedPlan(session_plan(trial)), feedback=config,
         hand=HandImpedance(trial.stiffness, trial.damping), seed=trial.seed,
     )
-    log, wall = run_scenario(system, system.rig.script.duration)
+    log, wall = run_scenario(system, system.duration)
     summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
     return summary["stability"]
 

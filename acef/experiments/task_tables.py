@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from acef.experiments.task_teleop import build_task_teleop, run_trial
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.tasks import mean_sd, success_rate
+from acef.sim.builder import TaskOperator, build_sim_teleop
+from acef.sim.trial import run_trial
 
 BASELINE_NOTE = (
     "Baseline: the paper's was GELLO (joint-copy, no force feedback) with human users; ours is "
@@ -27,12 +28,12 @@ BASELINE_NOTE = (
 
 @dataclass(frozen=True)
 class Condition:
-    """One row: a task variant, an operator strategy, feedback on or off."""
+    """One row: a task variant, the operator's senses, feedback on or off."""
 
     key: str
     label: str
     task: str
-    strategy: str
+    senses: str
     feedback: bool
     task_kwargs: dict = field(default_factory=dict)
 
@@ -61,8 +62,8 @@ def run_conditions(
     for c in conditions:
         rows = []
         for i in range(trials):
-            system = build_task_teleop(
-                robot, c.task, c.strategy, FeedbackConfig(enabled=c.feedback),
+            system = build_sim_teleop(
+                robot, TaskOperator(c.senses), c.task, feedback=FeedbackConfig(enabled=c.feedback),
                 seed=trial_seed(seed, i), **c.task_kwargs,
             )
             rows.append(_plain(run_trial(system, max_seconds, stop_on_success)))

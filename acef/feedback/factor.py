@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from acef.errors import InputError
+
 VELOCITY_TERMS: dict[str, Callable[[float], float]] = {
     "v2": lambda v: v * v,
     "abs": abs,
@@ -23,7 +25,7 @@ def velocity_term(name: str) -> Callable[[float], float]:
     try:
         return VELOCITY_TERMS[name]
     except KeyError:
-        raise ValueError(
+        raise InputError(
             f"unknown velocity term '{name}'; valid terms: {', '.join(VELOCITY_TERMS)}"
         ) from None
 

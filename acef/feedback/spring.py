@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acef.errors import InputError
 from acef.feedback.factor import feedback_factor, velocity_term
 from acef.retarget.workspace import WorkspaceMap
 
@@ -46,9 +47,9 @@ class FeedbackConfig:
         for name in ("alpha", "v_ref", "stiffness", "max_force"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"feedback {name} must be a positive number, got {value}")
+                raise InputError(f"feedback {name} must be a positive number, got {value}")
         if not (math.isfinite(self.speed_hold_s) and self.speed_hold_s >= 0):
-            raise ValueError(f"feedback speed_hold_s must be >= 0, got {self.speed_hold_s}")
+            raise InputError(f"feedback speed_hold_s must be >= 0, got {self.speed_hold_s}")
 
 
 @dataclass
@@ -82,16 +83,16 @@ class VirtualSpring:
         """One tick: follower error and speed (robot frame) → force at the leader tip."""
         c = self.config
         delta = ee_target - ee_current
-        speed = float(np.linalg.norm(ee_velocity))
+        speed = math.sqrt(float(ee_velocity @ ee_velocity))
         decay = math.exp(-dt / c.speed_hold_s) if c.speed_hold_s > 0 else 0.0
         self.held_speed = max(speed, self.held_speed * decay)
         factor = feedback_factor(
-            float(np.linalg.norm(delta)), self.held_speed, c.alpha, c.v_ref, self._term
+            math.sqrt(float(delta @ delta)), self.held_speed, c.alpha, c.v_ref, self._term
         )
         virtual = tip - c.offset_scale * self.workspace.vector_to_leader(delta)
         engage = min(factor, 1.0)
         force = c.stiffness * engage * (virtual - tip) - c.damping * engage * tip_velocity
-        norm = float(np.linalg.norm(force))
+        norm = math.sqrt(float(force @ force))
         if norm > c.max_force:
             force *= c.max_force / norm
         if not c.enabled:

@@ -14,8 +14,10 @@ import mink
 import mujoco
 import numpy as np
 
+from acef.ik.qp import BoundedIK
 from acef.ik.tasks import BaseYawTask, ElbowUpTask, HingePostureTask
 from acef.robots.model import TABLE_PLANE, TCP_SITE, RobotIndex, compile_arm
+from acef.robots.scene import TableLayout
 from acef.robots.spec import RobotSpec
 
 
@@ -31,11 +33,10 @@ class IKConfig:
     posture_cost: float = 1e-3
     damping: float = 1e-4
     max_joint_velocity: float = 2.5
-    solver: str = "daqp"
+    solver: str = "bounded"  # acef's direct DAQP step (`acef.ik.qp`); or a qpsolvers name
     use_yaw: bool = True
     use_elbow: bool = True
     table_collision: bool = False
-    table_height: float = -0.112
 
 
 def base_yaw_alignment(
@@ -59,12 +60,16 @@ def base_yaw_alignment(
 class AugmentedIK:
     """The paper's augmented IK on mink, for one robot, in the robot's base frame."""
 
-    def __init__(self, spec: RobotSpec, config: IKConfig | None = None):
+    def __init__(
+        self, spec: RobotSpec, config: IKConfig | None = None, table_top: float | None = None
+    ):
+        """`table_top`: the table's height in the robot's base frame, for the collision limit
+        (default: the standard scene's, `TableLayout().table_top_in_base`)."""
         self.spec = spec
         self.config = config = config or IKConfig()
-        self.model = compile_arm(
-            spec, table_height=config.table_height if config.table_collision else None
-        )
+        if table_top is None:
+            table_top = TableLayout().table_top_in_base
+        self.model = compile_arm(spec, table_height=table_top if config.table_collision else None)
         self.index = RobotIndex.find(self.model, spec)
         self.configuration = mink.Configuration(self.model)
         self.ee_task = mink.FrameTask(
@@ -101,7 +106,10 @@ class AugmentedIK:
         ]
         if config.table_collision:
             self.limits.append(self._table_limit())
-        self._target = mink.SE3.identity()
+        self.qp = BoundedIK(self.model, *self.limits[:2], others=self.limits[2:]) \
+            if config.solver == "bounded" else None
+        self.ee_task.set_target(mink.SE3.identity())  # updated in place by `step`
+        self.no_solution = 0  # steps where the QP had no solution and the joints held
         self.reset(spec.home)
 
     def _home_elbow_height(self) -> float:
@@ -133,27 +141,31 @@ class AugmentedIK:
 
     def clamp(self, position: np.ndarray) -> np.ndarray:
         """A target outside the workspace box is moved to its nearest point inside."""
-        return np.clip(position, self.spec.workspace_min, self.spec.workspace_max)
+        return np.minimum(np.maximum(position, self.spec.workspace_min), self.spec.workspace_max)
 
     def step(self, position: np.ndarray, quat_wxyz: np.ndarray, dt: float) -> np.ndarray:
         """One IK step towards the TCP pose (base frame); returns the new arm joint angles."""
-        if not (np.all(np.isfinite(position)) and np.all(np.isfinite(quat_wxyz))):
+        square = float(quat_wxyz @ quat_wxyz)
+        if not math.isfinite(square + float(position @ position)):
             raise ValueError(f"IK target must be finite, got {position} / {quat_wxyz}")
-        position = self.clamp(position)
-        norm = float(np.linalg.norm(quat_wxyz))
-        if norm < 1e-9:
+        if square < 1e-18:
             raise ValueError("IK target orientation is a zero quaternion")
-        self._target.wxyz_xyz[:4] = quat_wxyz / norm
-        self._target.wxyz_xyz[4:] = position
-        self.ee_task.set_target(self._target)
+        position = self.clamp(position)
+        target = self.ee_task.transform_target_to_world
+        target.wxyz_xyz[:4] = quat_wxyz / math.sqrt(square)
+        target.wxyz_xyz[4:] = position
         if self.yaw_task is not None:
             self.yaw_task.set_target_position(position, float(self.q[0]))
         try:
-            velocity = mink.solve_ik(
-                self.configuration, self.tasks, dt, self.config.solver,
-                damping=self.config.damping, limits=self.limits,
-            )
+            if self.qp is not None:
+                velocity = self.qp.solve(self.configuration, self.tasks, dt, self.config.damping)
+            else:
+                velocity = mink.solve_ik(
+                    self.configuration, self.tasks, dt, self.config.solver,
+                    damping=self.config.damping, limits=self.limits,
+                )
         except mink.NoSolutionFound:
+            self.no_solution += 1
             return self.q  # hold: the nearest feasible motion is none
         self.configuration.integrate_inplace(velocity, dt)
         return self.q

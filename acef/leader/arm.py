@@ -22,6 +22,10 @@ GRAVITY = 9.81
 _NEWTON_MAX_ITERATIONS = 10
 _NEWTON_TOL = 1e-15  # N·m
 
+WORKING_POSE = (0.0, 0.3, 0.3)
+"""rad: a pose in the middle of the arm's working range (tip forward, elbow bent), from which
+inverse kinematics reaches every point of the workspace without crossing a singularity."""
+
 
 class LeaderArm:
     """Closed-form model of one leader arm (tip position, Jacobian, gravity, friction, current)."""
@@ -84,6 +88,20 @@ class LeaderArm:
         ))
         return pos, jac
 
+    def pose_for_tip(self, tip: ArrayLike, q0: ArrayLike = WORKING_POSE) -> NDArray[np.float64]:
+        """Joint angles that put the tip at `tip` (damped least squares within the joint limits);
+        the nearest reachable pose when `tip` is out of reach."""
+        target = np.asarray(tip, dtype=float)
+        q = np.array(q0, dtype=float)
+        for _ in range(100):
+            position, jacobian = self.fk_jacobian(q)
+            error = target - position
+            if np.linalg.norm(error) < 1e-6:
+                break
+            step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + 1e-4 * np.eye(3), error)
+            q = np.clip(q + step, self.joint_lower, self.joint_upper)
+        return q
+
     def gravity_torque(self, q: ArrayLike) -> NDArray[np.float64]:
         """Joint torques (N·m) that hold the arm still against gravity at pose q."""
         q1, q2 = float(q[1]), float(q[2])
@@ -103,11 +121,9 @@ class LeaderArm:
         return self._coulomb * np.tanh(qd * self._inv_vs) + self._viscous * qd
 
     def clip_torque(self, tau: ArrayLike) -> NDArray[np.float64]:
-        """Saturate to ±torque_limit; NaN becomes 0, because no command is safer than a guess."""
-        out = np.array(tau, dtype=float)
-        np.minimum(np.maximum(out, -self._limit, out=out), self._limit, out=out)
-        out[np.isnan(out)] = 0.0
-        return out
+        """Saturate to ±torque_limit. NaN stays NaN: a silent 0 would drop the arm (it cancels
+        gravity compensation too); the loop and the drivers refuse it instead."""
+        return np.minimum(np.maximum(np.asarray(tau, dtype=float), -self._limit), self._limit)
 
     def torque_to_current(self, tau: ArrayLike) -> NDArray[np.float64]:
         """Motor current (A) for joint torque tau (N·m) under the calibrated model.

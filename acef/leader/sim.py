@@ -5,6 +5,8 @@ the *current* state are computed: the tip force is applied at the true tip, fric
 true velocity, and the properties read fresh values without another forward pass.
 """
 
+import math
+
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -49,7 +51,10 @@ class SimulatedLeader:
     def step(self, tau_motor: ArrayLike, tip_force_world: ArrayLike | None = None) -> None:
         """Advance one physics step under motor torques (N·m) and a force (N) on the handle."""
         m, d = self.model, self.data
-        d.ctrl[:] = self.arm.clip_torque(tau_motor)
+        tau = self.arm.clip_torque(tau_motor)
+        if not math.isfinite(float(tau @ tau)):
+            raise ValueError(f"non-finite motor torque {tau.tolist()}: the caller must refuse it")
+        d.ctrl[:] = tau
         d.qfrc_applied[:] = -self.arm.friction_torque(d.qvel)
         if tip_force_world is not None:
             force = np.asarray(tip_force_world, dtype=np.float64)

@@ -14,12 +14,14 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Self
 
+from acef.errors import InputError
+
 Vec3 = tuple[float, float, float]
 
 DEFAULT_SPEC_FILE = "default_leader.toml"
 
 
-class LeaderSpecError(ValueError):
+class LeaderSpecError(InputError):
     """A missing, unknown or invalid spec field; the message names it and lists the valid ones."""
 
     def __init__(self, problem: str, field: str, detail: str, valid: tuple[str, ...],

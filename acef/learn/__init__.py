@@ -1,5 +1,6 @@
-"""Imitation learning on acef datasets: ACT, training, simulated evaluation, the paper's
-imitation experiment. Needs torch (the optional `learn` extra).
+"""Imitation learning on acef datasets: ACT, training, simulated evaluation, and the parts of
+the paper's imitation experiment (`acef.experiments.imitation`). Needs torch (the optional
+`learn` extra).
 
     teleop_demos("lift", 20, "data/lift")        # simulated operator through the leader
     scripted_lift_demos(20, "data/lift")                   # or record with `acef record`
@@ -17,13 +18,15 @@ except ImportError as exc:  # pragma: no cover - depends on the install
                       "(on these machines: pip install torch==2.13.0)") from exc
 
 from acef.learn.act import ACTConfig, make_config, paper_config, tiny_config, tiny_image_config
-from acef.learn.evaluate import evaluate, evaluate_policy
-from acef.learn.experiment import run_imitation_experiment
+from acef.learn.evaluate import EVAL_SEED, evaluate, evaluate_policy
 from acef.learn.scripted import scripted_lift_demos
-from acef.learn.teleop import teleop_demos
+from acef.learn.teleop import MAX_SECONDS, TASKS, teleop_demos
 from acef.learn.train import ACTPolicy, load_policy, train
 
 __all__ = [
+    "EVAL_SEED",
+    "MAX_SECONDS",
+    "TASKS",
     "ACTConfig",
     "ACTPolicy",
     "evaluate",
@@ -31,7 +34,6 @@ __all__ = [
     "load_policy",
     "make_config",
     "paper_config",
-    "run_imitation_experiment",
     "scripted_lift_demos",
     "teleop_demos",
     "tiny_config",

@@ -27,6 +27,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from acef.errors import InputError
+
 
 @dataclass(frozen=True)
 class ACTConfig:
@@ -67,7 +69,7 @@ class ACTConfig:
         known = {f.name for f in fields(cls)}
         unknown = set(values) - known
         if unknown:
-            raise ValueError(f"unknown ACT config fields {sorted(unknown)}")
+            raise InputError(f"unknown ACT config fields {sorted(unknown)}")
         out = dict(values)
         for key in ("state_keys", "camera_keys", "action_keys", "backbone_channels"):
             if key in out:
@@ -109,7 +111,7 @@ CONFIGS = {"tiny": tiny_config, "tiny_images": tiny_image_config, "paper": paper
 
 def make_config(name: str, **overrides: Any) -> ACTConfig:
     if name not in CONFIGS:
-        raise ValueError(f"unknown config '{name}'; valid: {', '.join(CONFIGS)}")
+        raise InputError(f"unknown config '{name}'; valid: {', '.join(CONFIGS)}")
     return CONFIGS[name](**overrides)
 
 

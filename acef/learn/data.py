@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from acef.errors import InputError
 from acef.record.hdf5 import DatasetReader
 
 MIN_STD = 1e-2  # ACT's floor: a constant input must not be blown up by a tiny std
@@ -81,16 +82,16 @@ class DemoDataset(Dataset):
         keys = [*state_keys, *camera_keys, *action_keys]
         with DatasetReader(path) as reader:
             if reader.features is None or len(reader) == 0:
-                raise ValueError(f"{path}: not an acef dataset with episodes")
+                raise InputError(f"{path}: not an acef dataset with episodes")
             missing = [k for k in keys if k not in reader.features]
             if missing:
-                raise KeyError(f"{path}: no keys {missing}; it has {list(reader.features)}")
+                raise InputError(f"{path}: no keys {missing}; it has {list(reader.features)}")
             self.features = reader.features
             self.env_args = reader.env_args
             chosen = [k for k in reader
                       if not successful_only or reader.episode_attrs(k).get("success", True)]
             if not chosen:
-                raise ValueError(f"{path}: no successful episodes to learn from")
+                raise InputError(f"{path}: no successful episodes to learn from")
             episodes = [reader.read_episode(k, keys)["frames"] for k in chosen]
         self.state_slices = key_slices([(k, self.features[k]["shape"][0]) for k in state_keys])
         self.action_slices = key_slices([(k, self.features[k]["shape"][0])

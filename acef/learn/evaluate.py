@@ -22,6 +22,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from acef.errors import InputError
 from acef.learn.sim import Cameras, Instance
 from acef.learn.train import ACTPolicy, load_policy, torch_threads
 from acef.record.video import VideoWriter
@@ -122,7 +123,7 @@ def rollout(policy: Controller, task: str, seed: int, robot: str = "panda",
                 writer.write(recorder.render(inst.data)["camera/agentview"])
             action = policy.split(policy.act(obs))
             if action["action/q_target"].shape != low.shape:
-                raise ValueError(f"the policy commands {action['action/q_target'].size} joints,"
+                raise InputError(f"the policy commands {action['action/q_target'].size} joints,"
                                  f" {robot} has {low.size}: evaluate on the training robot")
             q = np.clip(action["action/q_target"], low, high)
             if not np.all(np.isfinite(q)):

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from acef.errors import InputError
 from acef.learn.sim import Cameras, Instance, Observer
 from acef.record.hdf5 import DatasetWriter
 from acef.record.recorder import SIM_CAMERAS
@@ -148,7 +149,7 @@ def scripted_lift_demos(
     rendered only when `image_size` (height, width) is given; that needs MUJOCO_GL set.
     """
     if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
+        raise InputError(f"n must be >= 1, got {n}")
     limit = max_attempts if max_attempts is not None else 3 * n + 5
     started = time.perf_counter()
     writer: DatasetWriter | None = None

@@ -26,10 +26,10 @@ from scipy.spatial.transform import Rotation
 
 from acef.feedback.factor import feedback_factor, velocity_term
 from acef.feedback.spring import FeedbackConfig
-from acef.record.recorder import SIM_CAMERAS, portable_scene_xml
+from acef.record.recorder import SIM_CAMERAS
 from acef.record.schema import CAMERA_PREFIX
 from acef.robots.registry import get_spec
-from acef.robots.scene import ROBOT_PREFIX, TableLayout, build_scene
+from acef.robots.scene import ROBOT_PREFIX, TableLayout, build_scene, portable_scene_xml
 from acef.sim.follower import SimFollower
 from acef.sim.tasks import make_task
 from acef.sim.tasks.base import TaskBase

@@ -1,6 +1,6 @@
-"""Teleoperated demonstrations: the simulated operators of `acef.experiments.task_teleop`
-drive the follower through the leader, the wrist IMU and the trigger, as the paper's people
-did, and the episodes are recorded as an acef dataset the policy can train on.
+"""Teleoperated demonstrations: the simulated task operators of `acef.sim.builder` drive
+the follower through the leader, the wrist IMU and the trigger, as the paper's people did,
+and the episodes are recorded as an acef dataset the policy can train on.
 
 With feedback on the operator follows the "force" strategy (it feels the handle force), with
 feedback off the "vision" strategy (it relies on its noisy view of the scene); the trial is
@@ -26,14 +26,16 @@ from typing import Any
 
 import numpy as np
 
-from acef.experiments.task_teleop import TaskTeleop, build_task_teleop, run_trial
+from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.learn.scripted import demo_features
 from acef.learn.sim import Cameras, Observer
 from acef.record.hdf5 import DatasetWriter
-from acef.record.recorder import SIM_CAMERAS, portable_scene_xml
+from acef.record.recorder import SIM_CAMERAS
 from acef.record.replay import capture_state
 from acef.record.session import sim_env_args
+from acef.sim.builder import SimTeleop, TaskOperator, build_sim_teleop
+from acef.sim.trial import run_trial
 from acef.teleop.loop import TeleopLoop
 
 MAX_SECONDS = 40.0  # simulated cap per attempt, as `acef.experiments.collection`
@@ -83,7 +85,7 @@ class _RecordingLoop:
         return tick
 
 
-def record_trial(system: TaskTeleop, max_seconds: float = MAX_SECONDS, rate_hz: float = 20.0,
+def record_trial(system: SimTeleop, max_seconds: float = MAX_SECONDS, rate_hz: float = 20.0,
                  image_size: tuple[int, int] | None = None
                  ) -> tuple[dict[str, Any], list[dict[str, np.ndarray]]]:
     """`run_trial` on `system`, recording its frames at `rate_hz`; (metrics, frames)."""
@@ -113,14 +115,14 @@ def teleop_demos(
 ) -> dict[str, Any]:
     """`n` teleoperated attempts at `task`; the successful ones written to `out_dir`.
 
-    Attempt i uses seed `attempt_seed(seed, i)` for `build_task_teleop` (task instance and
+    Attempt i uses seed `attempt_seed(seed, i)` for `build_sim_teleop` (task instance and
     operator noise). Returns the attempts, successes (`demos`), `success_rate`, the simulated
     durations of all attempts (`times_s`) and of the successful ones (`demo_times_s`), and
     `path` (None when nothing succeeded: no dataset is written). Images (both cameras) only
     with `image_size`, which needs MUJOCO_GL set.
     """
     if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
+        raise InputError(f"n must be >= 1, got {n}")
     started = time.perf_counter()
     strategy = strategy_for(feedback)
     label = f"teleop {task} ({strategy}, {'feedback' if feedback else 'no feedback'})"
@@ -129,8 +131,9 @@ def teleop_demos(
     try:
         for i in range(n):
             trial = attempt_seed(seed, i)
-            system = build_task_teleop(robot, task, strategy, FeedbackConfig(enabled=feedback),
-                                       seed=trial)
+            system = build_sim_teleop(robot, TaskOperator(strategy), task,
+                                      feedback=FeedbackConfig(enabled=feedback), seed=trial,
+                                      portable=True)
             metrics, episode = record_trial(system, max_seconds, rate_hz, image_size)
             times.append(float(metrics["time_s"]))
             if metrics["success"]:
@@ -138,12 +141,11 @@ def teleop_demos(
                 if writer is None:
                     env_args = sim_env_args(follower.spec, task, rate_hz, image_size or (0, 0),
                                             SIM_CAMERAS if image_size else {}, follower.dt)
-                    xml = portable_scene_xml(follower.spec, follower.scene)
-                    writer = DatasetWriter(out_dir, env_args, xml,
+                    writer = DatasetWriter(out_dir, env_args, system.model_xml,
                                            demo_features(Observer(follower), image_size))
                 writer.begin_episode({"robot": robot, "task": task, "seed": trial,
                                       "feedback": feedback, "operator": f"simulated/{strategy}"},
-                                     model_xml=portable_scene_xml(follower.spec, follower.scene))
+                                     model_xml=system.model_xml)
                 for frame in episode:
                     writer.add_frame(frame)
                 writer.end_episode(True, {"task_metrics": _scalars(metrics)})

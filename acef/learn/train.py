@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from acef.errors import InputError
 from acef.learn.act import ACT, ACTConfig, TemporalEnsembler, act_loss, make_config
 from acef.learn.data import DemoDataset, Stats
 
@@ -75,7 +76,7 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
     payload = torch.load(Path(path), map_location="cpu", weights_only=True)
     if payload.get("format") != FORMAT:
-        raise ValueError(f"{path}: not an acef ACT checkpoint (format {payload.get('format')!r})")
+        raise InputError(f"{path}: not an acef ACT checkpoint (format {payload.get('format')!r})")
     return payload
 
 
@@ -118,7 +119,7 @@ def train(
         cfg = ACTConfig.from_dict(payload["config"])
         wanted = make_config(config) if isinstance(config, str) else config
         if wanted is not None and wanted != cfg:
-            raise ValueError(f"{out}: resuming with a config different from the checkpoint's")
+            raise InputError(f"{out}: resuming with a config different from the checkpoint's")
     else:
         cfg = make_config(config or "tiny") if not isinstance(config, ACTConfig) else config
     stats = Stats.from_dict(payload["stats"]) if payload is not None else None
@@ -126,7 +127,7 @@ def train(
                      stats)
     start = int(payload["step"]) if payload is not None else 0
     if start > steps:
-        raise ValueError(f"{out} is already at step {start} > {steps}")
+        raise InputError(f"{out} is already at step {start} > {steps}")
     log = log_path(out)
     if payload is None:
         log.parent.mkdir(parents=True, exist_ok=True)

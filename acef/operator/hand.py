@@ -10,8 +10,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from acef.operator.script import HandScript, ReactivePause
-
 
 @dataclass(frozen=True)
 class HandImpedance:
@@ -38,32 +36,3 @@ class Hand:
         force = k * (hand_pos - tip) + d * (hand_vel - tip_vel)
         self.felt_force = -force
         return force
-
-
-class ScriptedHand:
-    """A hand that follows a script on the handle: the operator as a tip-force source.
-
-    Each call advances the script by one physics step (unless the hand holds against
-    resistance) and returns the force on the handle; it serves a simulated leader directly
-    and one behind the Dynamixel emulator alike.
-    """
-
-    def __init__(self, hand: Hand, script: HandScript, pause: ReactivePause | None = None):
-        self.hand = hand
-        self.script = script
-        self.pause = pause
-        self.time = 0.0
-        self.label = ""
-        self.position = script.start.copy()
-
-    def force(self, tip: np.ndarray, tip_velocity: np.ndarray, dt: float) -> np.ndarray:
-        holding = self.pause is not None and self.pause.holds(self.hand.felt_force)
-        if not holding:
-            self.time += dt
-        self.position, velocity, self.label = self.script.sample(self.time)
-        if holding:
-            velocity = np.zeros(3)
-        return self.hand.force_on_handle(self.position, velocity, tip, tip_velocity)
-
-    def grip(self) -> float:
-        return self.script.grip_at(self.time)

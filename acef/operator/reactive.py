@@ -3,7 +3,7 @@
 The behaviour is a generator (a task's state machine) advanced every `decision_period` s of
 simulated time; it sees the scene through `Vision` and the handle through `Touch`, and acts
 only as a person at the leader can: it moves the hand target (minimum-jerk reaches aimed at
-robot-frame goals through the inverse workspace map, as in `scripted_operator`), turns the
+robot-frame goals through the inverse workspace map, as a scripted operator's), turns the
 wrist (read by the IMU) and squeezes the trigger. The hand holds the handle through its grip
 impedance, so what the leader renders both moves the handle and is felt.
 """
@@ -19,7 +19,6 @@ from acef.operator.hand import Hand
 from acef.operator.perception import Touch, Vision
 from acef.operator.script import min_jerk
 from acef.retarget.workspace import Clutch, WorkspaceMap
-from acef.teleop.sim_system import leader_pose_for_tip
 
 REACH_TOLERANCE = 0.002  # leader tip error (m) above which a point is out of the arm's reach
 
@@ -50,9 +49,9 @@ class _Move:
 
 
 class ReactiveOperator:
-    """The operator object a `SimLeaderRig` drives: `force`, `grip`, `label`, `hand`."""
+    """An operator that decides as it goes (see `ScriptedOperator` for the face it shares)."""
 
-    script = None  # no fixed script: SimLeaderRig exposes one, this operator decides instead
+    duration = None  # no fixed script: it is done when its behaviour ends
 
     def __init__(
         self,
@@ -156,7 +155,7 @@ class ReactiveOperator:
     def reachable(self, robot_point: np.ndarray) -> bool:
         """Whether the leader's tip can get to where `robot_point` maps (the arm's reach)."""
         tip = self.to_leader(robot_point)
-        q = leader_pose_for_tip(self.arm, tip, np.array([0.0, 0.3, 0.3]))
+        q = self.arm.pose_for_tip(tip)
         return float(np.linalg.norm(self.arm.fk(q) - tip)) < REACH_TOLERANCE
 
     def reposition(self, goal: np.ndarray, speed: float) -> Iterator[None]:

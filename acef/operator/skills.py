@@ -9,6 +9,7 @@ hesitates there, as a person without the cue does before committing.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -150,3 +151,44 @@ def release(op: ReactiveOperator, st: Style, use_touch: bool, centre: np.ndarray
 def square_yaw(yaw: float) -> float:
     """A square object's yaw folded into ±45° (a grasp works every 90°)."""
     return float((yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+
+
+PRESS_FELT_N = 1.0  # the pressure a force-cued operator keeps while mopping or wiping (felt)
+PRESS_GAIN = 0.01  # its pressure correction, robot m/s per N of felt error
+VISUAL_GAIN = 1.0  # 1/s: how fast a seen drift of the tool off the path is corrected
+STROKE_SPEED = 0.12  # mopping and wiping speed along the line (robot m/s)
+
+
+def press_along(op: ReactiveOperator, st: Style, use_touch: bool, points: np.ndarray,
+                depth_z: float) -> Iterator[None]:
+    """Touch down at the first point and slide through the rest at `STROKE_SPEED`.
+
+    With touch, the height follows the felt pressure (a slow correction towards
+    `PRESS_FELT_N`); by sight it stays at `depth_z`. Either way the person corrects what it
+    sees of the tool drifting off the path.
+    """
+    start = points[0]
+    yield from op.go(np.r_[start[:2], depth_z + 0.03], st.speed, label="approach")
+    if use_touch:
+        contact = yield from feel_down(op, st, depth_z - 0.03)
+        z = float(op.aim()[2]) if contact is not None else depth_z
+    else:
+        yield from op.go(np.r_[start[:2], depth_z], st.careful, label="press")
+        z = depth_z
+    op.label = "stroke"
+    dt = op.decision_period
+    correction = np.zeros(2)
+    for a, b in itertools.pairwise(points):
+        length = float(np.linalg.norm(b[:2] - a[:2]))
+        steps = max(1, round(length / (STROKE_SPEED * dt)))
+        for k in range(1, steps + 1):
+            if use_touch:
+                error = PRESS_FELT_N - float(op.touch.felt[2])
+                z -= float(np.clip(PRESS_GAIN * error, -0.05, 0.05)) * dt
+            point = a[:2] + (b[:2] - a[:2]) * k / steps
+            tool = op.vision.tcp()
+            if tool is not None:
+                correction += VISUAL_GAIN * dt * (point - tool[:2])
+            op.steer(np.r_[point + correction, z])
+            yield
+    yield from op.go(op.aim() + UP * 0.05, st.speed, label="lift")

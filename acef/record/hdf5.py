@@ -48,6 +48,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from acef.errors import InputError
 from acef.record.replay import STATE_SPEC
 from acef.record.schema import (
     ACTION_PREFIX,
@@ -179,7 +180,7 @@ class DatasetWriter:
             fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             self._lock.close()
-            raise RuntimeError(f"{self.file}: another process is recording into it") from None
+            raise InputError(f"{self.file}: another process is recording into it") from None
         self.env_args = json.loads(json.dumps(dict(env_args)))
         self.model_xml = model_xml
         self.features = dict(features) if features is not None else None
@@ -200,7 +201,7 @@ class DatasetWriter:
                 data = f["data"]
                 stored_env = json.loads(data.attrs["env_args"])
                 if stored_env != self.env_args:
-                    raise ValueError(f"{self.file}: recorded with env_args {stored_env}, "
+                    raise InputError(f"{self.file}: recorded with env_args {stored_env}, "
                                      f"not {self.env_args}; record into a new dataset")
                 if "acef_features" in data.attrs:
                     stored = features_from_json(data.attrs["acef_features"])
@@ -209,7 +210,7 @@ class DatasetWriter:
                     elif json.loads(features_to_json(self.features)) != json.loads(
                         features_to_json(stored)
                     ):
-                        raise ValueError(f"{self.file}: recorded with other features")
+                        raise InputError(f"{self.file}: recorded with other features")
                 for name in sorted(data, key=_demo_number):
                     demo = data[name]
                     self._committed.append(
@@ -502,7 +503,7 @@ class DatasetReader:
     def _demo(self, k: int) -> h5py.Group:
         name = f"demo_{k}"
         if name not in self.names:
-            raise KeyError(f"{self.file}: no {name}; demos are {self.numbers}")
+            raise InputError(f"{self.file}: no {name}; demos are {self.numbers}")
         return self._h5["data"][name]
 
     def episode_attrs(self, k: int) -> dict[str, Any]:
@@ -519,11 +520,11 @@ class DatasetReader:
         """
         demo = self._demo(k)
         if self.features is None:
-            raise ValueError(f"{self.file}: no acef_features attribute (not written by acef)")
+            raise InputError(f"{self.file}: no acef_features attribute (not written by acef)")
         wanted = list(self.features) if keys is None else list(keys)
         unknown = [key for key in wanted if key not in self.features]
         if unknown:
-            raise KeyError(f"unknown frame keys {unknown}")
+            raise InputError(f"unknown frame keys {unknown}")
         return {
             "frames": {key: demo[hdf5_name(key)][()] for key in wanted},
             "actions": demo["actions"][()] if "actions" in demo else None,

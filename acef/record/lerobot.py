@@ -28,6 +28,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from acef.errors import InputError
 from acef.record.hdf5 import DatasetReader
 from acef.record.schema import CAMERA_PREFIX, Features, action_keys, is_image
 from acef.record.video import VideoWriter, probe_video
@@ -195,7 +196,7 @@ def export_lerobot(
     shutil.rmtree(tmp, ignore_errors=True)
     with DatasetReader(src) as reader:
         if reader.features is None:
-            raise ValueError(f"{reader.file}: not an acef dataset (no feature schema)")
+            raise InputError(f"{reader.file}: not an acef dataset (no feature schema)")
         features = reader.features
         cols, cameras = plan_columns(features, env_state_keys)
         info = _write(reader, tmp, int(fps), cols, cameras, task, robot_type, codec)
@@ -292,7 +293,7 @@ def _write(reader: DatasetReader, root: Path, fps: int, cols: list[_Column],
         video.close()
         video_info[key] = video.info()
     if not episodes:
-        raise ValueError(f"{reader.file}: no episodes to export")
+        raise InputError(f"{reader.file}: no episodes to export")
 
     lr_features: dict[str, Any] = {}
     for c in cols:

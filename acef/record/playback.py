@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from acef.control.targets import TargetDerivatives
+from acef.errors import InputError
 from acef.record.hdf5 import DatasetReader
 from acef.record.recorder import start_spawned
 from acef.record.replay import restore_state
@@ -93,7 +94,7 @@ def replay(
         env_args = reader.env_args
     frames, attrs = ep["frames"], ep["attrs"]
     if STATE_KEY not in frames:
-        raise ValueError(f"demo_{episode} has no sim/state: it was not recorded in simulation")
+        raise InputError(f"demo_{episode} has no sim/state: it was not recorded in simulation")
     xml = attrs["model_file"]
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)

@@ -38,7 +38,6 @@ import threading
 import time
 import traceback
 import types
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,12 +46,11 @@ from typing import Any, Literal
 import mujoco
 import numpy as np
 
+from acef.errors import InputError
 from acef.record.hdf5 import DatasetWriter
 from acef.record.replay import restore_state
 from acef.record.schema import CAMERA_PREFIX, STATE_KEY, Features
-from acef.robots.model import GRIPPER_PREFIX, resolve_model_path
 from acef.robots.scene import ROBOT_PREFIX
-from acef.robots.spec import RobotSpec
 
 # feature name (frame key "camera/<name>") -> MuJoCo camera in the simulation scene
 SIM_CAMERAS: dict[str, str] = {"agentview": "agentview", "wrist": ROBOT_PREFIX + "wrist"}
@@ -80,58 +78,12 @@ def start_spawned(process: multiprocessing.process.BaseProcess) -> None:
             del os.environ["MUJOCO_GL"]
 
 
-def _asset_dirs(model_file: Path) -> dict[str, Path]:
-    """Where a model file's relative mesh / texture / hfield references are resolved from."""
-    root = ET.parse(model_file).getroot()
-    compiler = root.find("compiler")
-
-    def get(attr: str) -> str:
-        return compiler.get(attr, "") if compiler is not None else ""
-
-    return {"mesh": model_file.parent / get("meshdir"),
-            "texture": model_file.parent / get("texturedir"), "hfield": model_file.parent}
-
-
-def portable_scene_xml(spec: RobotSpec, scene: mujoco.MjSpec) -> str:
-    """The scene as MJCF text that compiles anywhere on this install (asset paths absolute).
-
-    `MjSpec.to_xml` keeps the file references of attached models relative to *their* files,
-    so the text alone does not compile. The robot's and gripper's model files say where those
-    references point. Note that the XML writer rounds some numbers (quaternions to 6 digits):
-    simulate the model compiled from this text, as `record_sim` does, so that the stored
-    model is exactly the one that produced the stored states.
-    """
-    scene = scene.copy()
-    robot_dirs = _asset_dirs(resolve_model_path(spec.model, spec.source.parent))
-    gripper_dirs = (_asset_dirs(resolve_model_path(spec.gripper.model, spec.source.parent))
-                    if spec.gripper is not None else None)
-    base = Path(scene.modelfiledir or ".")
-    scene_dirs = {"mesh": base / scene.meshdir, "texture": base / scene.texturedir,
-                  "hfield": base}
-    kinds = (("mesh", scene.meshes), ("texture", scene.textures), ("hfield", scene.hfields))
-    for kind, elements in kinds:
-        for element in elements:
-            if not element.file or Path(element.file).is_absolute():
-                continue
-            candidates = [robot_dirs, scene_dirs]
-            if gripper_dirs is not None:
-                first = element.name.startswith(ROBOT_PREFIX + GRIPPER_PREFIX)
-                candidates.insert(0 if first else 1, gripper_dirs)
-            found = [d[kind] / element.file for d in candidates
-                     if (d[kind] / element.file).is_file()]
-            if not found:
-                raise FileNotFoundError(f"{kind} '{element.name}': file '{element.file}' not "
-                                        "found beside the robot, gripper or scene model files")
-            element.file = str(found[0].resolve())
-    return scene.to_xml()
-
-
 class RateGate:
     """When to record, in sim time: the first tick of an episode, then every 1/rate_hz s."""
 
     def __init__(self, rate_hz: float):
         if not rate_hz > 0:
-            raise ValueError(f"record rate must be positive, got {rate_hz}")
+            raise InputError(f"record rate must be positive, got {rate_hz}")
         self.period = 1.0 / rate_hz
         self._next: float | None = None
 
@@ -197,7 +149,7 @@ class Recorder:
         image_keys = [k for k in features if k.startswith(CAMERA_PREFIX)]
         missing = [k for k in image_keys if k.removeprefix(CAMERA_PREFIX) not in cameras]
         if missing:
-            raise ValueError(f"no MuJoCo camera given for {missing}; cameras: {dict(cameras)}")
+            raise InputError(f"no MuJoCo camera given for {missing}; cameras: {dict(cameras)}")
         if image_keys and STATE_KEY not in features:
             raise ValueError("rendering images needs 'sim/state' in the schema")
         self.on_full = on_full

@@ -28,19 +28,20 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
+from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
-from acef.record.recorder import SIM_CAMERAS, OnFull, RateGate, Recorder, portable_scene_xml
+from acef.record.recorder import SIM_CAMERAS, OnFull, RateGate, Recorder
 from acef.record.replay import capture_state, state_size
 from acef.record.schema import STATE_KEY, frame_features
 from acef.robots.registry import get_spec
-from acef.robots.scene import TableLayout, build_scene
+from acef.robots.scene import TableLayout, build_scene, portable_scene_xml
 from acef.robots.spec import RobotSpec
-from acef.sim.follower import SimFollower
+from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.sim.demo import NOMINAL_SECONDS, demo_plan
+from acef.sim.follower import SimFollower, substeps_for
 from acef.sim.tasks import make_task
-from acef.teleop.demo import NOMINAL_SECONDS, demo_plan
 from acef.teleop.interfaces import OrientationSource
 from acef.teleop.loop import TeleopLoop, Tick
-from acef.teleop.sim_system import RobotWaypoints, SimTeleop, build_sim_teleop
 
 # A task from the task suite may carry a plan for the simulated operator under this name:
 # `operator_plan(home, table, rng) -> RobotWaypoints` (robot frame, as `demo_plan`'s plan).
@@ -241,7 +242,7 @@ def run_with_signals(
     return results
 
 
-def varied_plan(rng: np.random.Generator) -> Callable[[np.ndarray, float], RobotWaypoints]:
+def varied_plan(rng: np.random.Generator) -> Plan:
     """The demo plan with this episode's variation: where it touches down (±3 cm in x and y),
     how deep it presses (±3 mm), which way it drags and its pace (±10%)."""
     base = demo_plan(NOMINAL_SECONDS)
@@ -283,26 +284,17 @@ def episode_system(
     stored, so replays from the dataset are exact.
     """
     rng = np.random.default_rng(seed)
-    layout = TableLayout()
-    scene = build_scene(spec, layout)
-    task_obj = None
-    if task is not None:
-        task_obj = make_task(task)
-        task_obj.build(scene, rng)
-    xml = portable_scene_xml(spec, scene)
-    table = layout.table_top_in_base
+    task_obj = make_task(task) if task is not None else None
     task_plan = getattr(task_obj, TASK_PLAN_ATTR, None)
     plan = varied_plan(rng) if task_plan is None else (
-        lambda home, tbl: task_plan(home, tbl, rng))
-    system = build_sim_teleop(spec, lambda home: plan(home, table), feedback=feedback,
-                              scene=mujoco.MjSpec.from_string(xml), seed=seed)
-    if task_obj is not None:
-        task_obj.reset(system.follower.model, system.follower.data, rng)
+        lambda home, table: task_plan(home, table, rng))
+    system = build_sim_teleop(spec, ScriptedPlan(plan), task_obj, feedback=feedback, seed=seed,
+                              portable=True)
     system.loop.imu = LatchedImu(system.loop.imu)
-    duration = system.rig.script.duration
+    duration = system.duration
     if max_seconds is not None:
         duration = min(duration, max_seconds)
-    return EpisodeSystem(system, xml, task_obj, duration)
+    return EpisodeSystem(system, system.model_xml, task_obj, duration)
 
 
 def sim_env_args(spec: RobotSpec, task: str | None, rate_hz: float,
@@ -353,7 +345,7 @@ def record_sim(
     than drop frames. Appends when `out_dir` already holds a dataset of the same env_args.
     """
     if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
+        raise InputError(f"episodes must be >= 1, got {episodes}")
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
     started = time.perf_counter()
@@ -379,6 +371,8 @@ def record_sim(
                 session.tick()
                 if ep.task is not None:
                     ep.task.step_metrics(follower.model, follower.data)
+            if ep.task is not None:
+                ep.task.finish(follower.model, follower.data)
             success = (bool(ep.task.success(follower.model, follower.data))
                        if ep.task is not None else True)
             extra = {"task_metrics": ep.task.metrics()} if ep.task is not None else {}
@@ -428,6 +422,7 @@ def record_hardware(
     on_event: Callable[[str, Any], None] | None = None,
     max_ticks: int | None = None,
     cameras: Mapping[str, str] = SIM_CAMERAS,
+    accept_slow_usb: bool = False,
 ) -> list[Any]:
     """Record a person teleoperating the simulated robot through the real leader and IMU.
 
@@ -435,19 +430,21 @@ def record_hardware(
     `run_with_signals`). The recorder drops frames rather than ever stalling the real-time
     loop; the count is stored with each episode.
     """
-    from acef.devices.leader_hw import DynamixelLeader
-    from acef.teleop.session import hardware_loop
+    from acef.teleop.session import open_hardware_session
 
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
-    xml = portable_scene_xml(spec, build_scene(spec, TableLayout()))
+    layout = TableLayout()
+    xml = portable_scene_xml(spec, build_scene(spec, layout))
+    follower = SimFollower(spec, layout, scene=mujoco.MjSpec.from_string(xml),
+                           substeps=substeps_for(loop_hz, layout.timestep))
     with contextlib.ExitStack() as stack:
-        loop = hardware_loop(
-            stack, spec, leader_port, imu_port, imu_kind, calibration, config, loop_hz,
-            scene=mujoco.MjSpec.from_string(xml),
+        hardware = open_hardware_session(
+            stack, spec, follower, leader_port, imu_port, imu_kind, calibration, config,
+            accept_slow_usb=accept_slow_usb,
         )
+        loop = hardware.loop
         loop.imu = LatchedImu(loop.imu)
-        follower = loop.follower
         features = frame_features(spec.dof, state_size(follower.model), tuple(cameras),
                                   image_size, joint_names=spec.arm_joints)
         env_args = sim_env_args(spec, "teleop", rate_hz, image_size, cameras, loop.dt)
@@ -455,10 +452,5 @@ def record_hardware(
         session = RecordingSession(loop, SimFrames(follower, loop.imu), recorder, rate_hz)
         attrs = {"robot": spec.name, "task": "teleop", "feedback": feedback,
                  "velocity_term": velocity_term, "leader": leader_port}
-        # the recorder's set-up above (renderer, files) outlasts the leader's bus watchdog, which
-        # left the motors limp: re-check and re-arm deliberately right before the first tick
-        leader = loop.leader
-        assert isinstance(leader, DynamixelLeader)
-        leader.rearm()
-        loop.clock.start()
+        hardware.arm()  # last: the recorder's set-up above outlasts the bus watchdog
         return run_with_signals(session, lambda k: {**attrs, "seed": k}, on_event, max_ticks)

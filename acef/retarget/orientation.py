@@ -8,6 +8,8 @@ calibration orientation. Quaternions are wxyz.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -41,7 +43,7 @@ class OrientationMap:
         mujoco.mju_mulQuat(b, self._map, a)
         mujoco.mju_mulQuat(a, b, self._map_inv)  # the same delta in the robot frame
         mujoco.mju_mulQuat(out, a, self.robot_reference)
-        return out / np.linalg.norm(out)
+        return out / math.sqrt(float(out @ out))
 
 
 def gripper_command(trigger: float, deadband: float = 0.05) -> float:

@@ -10,6 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from acef.errors import InputError
+
 
 @dataclass
 class WorkspaceMap:
@@ -21,10 +23,10 @@ class WorkspaceMap:
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.scale) or self.scale <= 0:
-            raise ValueError(f"workspace scale must be a positive number, got {self.scale}")
+            raise InputError(f"workspace scale must be a positive number, got {self.scale}")
         self.rotation = np.asarray(self.rotation, dtype=float).reshape(3, 3)
         if not np.allclose(self.rotation @ self.rotation.T, np.eye(3), atol=1e-6):
-            raise ValueError("workspace rotation must be a rotation matrix (orthonormal)")
+            raise InputError("workspace rotation must be a rotation matrix (orthonormal)")
         self.offset = np.asarray(self.offset, dtype=float).reshape(3)
 
     @classmethod

@@ -186,6 +186,13 @@ def build_arm(spec: RobotSpec, with_gripper: bool = True) -> mujoco.MjSpec:
     return arm
 
 
+def as_slice(indices: np.ndarray) -> slice | np.ndarray:
+    """A run of consecutive indices as a slice (a view, no copy, when indexing arrays)."""
+    if indices.size and np.array_equal(indices, np.arange(indices[0], indices[0] + indices.size)):
+        return slice(int(indices[0]), int(indices[0]) + indices.size)
+    return indices
+
+
 @dataclass(frozen=True)
 class RobotIndex:
     """Indices of one robot's parts inside a compiled model (arm-only or a whole scene)."""

@@ -6,12 +6,14 @@ centre) so that task definitions taken from robosuite keep their numbers.
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from acef.robots.model import TCP_SITE, build_arm
+from acef.robots.model import GRIPPER_PREFIX, TCP_SITE, build_arm, resolve_model_path
 from acef.robots.spec import RobotSpec
 
 AGENTVIEW = "agentview"
@@ -137,3 +139,49 @@ def _root_body(arm: mujoco.MjSpec) -> str:
 
 def compile_scene(spec: RobotSpec, layout: TableLayout | None = None) -> mujoco.MjModel:
     return build_scene(spec, layout).compile()
+
+
+def _asset_dirs(model_file: Path) -> dict[str, Path]:
+    """Where a model file's relative mesh / texture / hfield references are resolved from."""
+    root = ET.parse(model_file).getroot()
+    compiler = root.find("compiler")
+
+    def get(attr: str) -> str:
+        return compiler.get(attr, "") if compiler is not None else ""
+
+    return {"mesh": model_file.parent / get("meshdir"),
+            "texture": model_file.parent / get("texturedir"), "hfield": model_file.parent}
+
+
+def portable_scene_xml(spec: RobotSpec, scene: mujoco.MjSpec) -> str:
+    """The scene as MJCF text that compiles anywhere on this install (asset paths absolute).
+
+    `MjSpec.to_xml` keeps the file references of attached models relative to *their* files,
+    so the text alone does not compile. The robot's and gripper's model files say where those
+    references point. Note that the XML writer rounds some numbers (quaternions to 6 digits):
+    simulate the model compiled from this text, as `record_sim` does, so that the stored
+    model is exactly the one that produced the stored states.
+    """
+    scene = scene.copy()
+    robot_dirs = _asset_dirs(resolve_model_path(spec.model, spec.source.parent))
+    gripper_dirs = (_asset_dirs(resolve_model_path(spec.gripper.model, spec.source.parent))
+                    if spec.gripper is not None else None)
+    base = Path(scene.modelfiledir or ".")
+    scene_dirs = {"mesh": base / scene.meshdir, "texture": base / scene.texturedir,
+                  "hfield": base}
+    kinds = (("mesh", scene.meshes), ("texture", scene.textures), ("hfield", scene.hfields))
+    for kind, elements in kinds:
+        for element in elements:
+            if not element.file or Path(element.file).is_absolute():
+                continue
+            candidates = [robot_dirs, scene_dirs]
+            if gripper_dirs is not None:
+                first = element.name.startswith(ROBOT_PREFIX + GRIPPER_PREFIX)
+                candidates.insert(0 if first else 1, gripper_dirs)
+            found = [d[kind] / element.file for d in candidates
+                     if (d[kind] / element.file).is_file()]
+            if not found:
+                raise FileNotFoundError(f"{kind} '{element.name}': file '{element.file}' not "
+                                        "found beside the robot, gripper or scene model files")
+            element.file = str(found[0].resolve())
+    return scene.to_xml()

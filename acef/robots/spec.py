@@ -13,8 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from acef.errors import InputError
 
-class SpecError(ValueError):
+
+class SpecError(InputError):
     """A robot spec file is malformed; the message names the file, the field and the fix."""
 
 

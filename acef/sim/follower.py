@@ -6,9 +6,24 @@ import mujoco
 import numpy as np
 
 from acef.control.soft import SoftController
-from acef.robots.model import RobotIndex
+from acef.errors import InputError
+from acef.robots.model import RobotIndex, as_slice
 from acef.robots.scene import ROBOT_PREFIX, TableLayout, build_scene
 from acef.robots.spec import RobotSpec, SpecError
+
+
+def substeps_for(rate_hz: float, timestep: float) -> int:
+    """Physics steps per control period for a loop at `rate_hz`; refuses a rate that does not
+    divide the physics rate (it would silently run at another one), naming the valid ones."""
+    physics_hz = 1.0 / timestep
+    steps = round(physics_hz / rate_hz) if rate_hz > 0 else 0
+    if steps < 1 or abs(physics_hz / steps - rate_hz) > 1e-6 * physics_hz:
+        valid = ", ".join(f"{physics_hz / k:g}" for k in (1, 2, 4, 5, 8, 10, 20))
+        raise InputError(
+            f"loop rate {rate_hz:g} Hz does not divide the {physics_hz:g} Hz physics rate; "
+            f"use {physics_hz:g}/k Hz for a whole k, e.g. {valid}"
+        )
+    return steps
 
 
 def check_gain_stability(
@@ -56,9 +71,11 @@ class SimFollower:
         self.data = mujoco.MjData(self.model)
         self.index = RobotIndex.find(self.model, spec, ROBOT_PREFIX)
         self.controller = SoftController(spec, self.index, gain_scale)
+        self._actuators = as_slice(self.index.actuators)
         self.base = np.asarray(self.layout.robot_base, dtype=float)
         self._grip_open = np.asarray(spec.gripper.open) if spec.gripper else np.zeros(0)
         self._grip_closed = np.asarray(spec.gripper.closed) if spec.gripper else np.zeros(0)
+        self._closure = float("nan")  # the last closure commanded (NaN: none yet)
         self._tcp_jac = np.zeros((3, self.model.nv))
         self.reset()
         check_gain_stability(spec, self.model, self.data, self.index)
@@ -66,8 +83,14 @@ class SimFollower:
     def reset(self, q: np.ndarray | None = None) -> None:
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[self.index.qpos] = self.spec.home if q is None else q
+        self._closure = float("nan")  # mj_resetData cleared the gripper's ctrl
         self.set_gripper(0.0)
         mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def table_top_in_base(self) -> float:
+        """The table top's height in the robot's base frame (m), where targets live."""
+        return self.layout.table_top_in_base
 
     @property
     def dt(self) -> float:
@@ -84,6 +107,9 @@ class SimFollower:
 
     def set_gripper(self, closure: float) -> None:
         """0 = open, 1 = closed, through the gripper's own actuators."""
+        if closure == self._closure:
+            return
+        self._closure = closure
         if self._grip_open.size:
             closure = min(max(float(closure), 0.0), 1.0)
             ctrl = self._grip_open + closure * (self._grip_closed - self._grip_open)
@@ -97,7 +123,7 @@ class SimFollower:
         for _ in range(self.substeps):
             mujoco.mj_step1(self.model, self.data)
             tau = self.controller.compute(self.model, self.data, q_target, qd_target, qdd_target)
-            self.data.ctrl[self.index.actuators] = tau
+            self.data.ctrl[self._actuators] = tau
             mujoco.mj_step2(self.model, self.data)
 
     def tcp_position(self) -> np.ndarray:

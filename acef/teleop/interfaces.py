@@ -7,19 +7,13 @@ quantities are in the robot's base frame.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
+from acef.leader.reading import LeaderReading
 
-@dataclass
-class LeaderReading:
-    """One read of the leader arm's joints."""
-
-    q: np.ndarray
-    qd: np.ndarray
-    time: float
+__all__ = ["Follower", "GripperInput", "Leader", "LeaderReading", "OrientationSource"]
 
 
 class Leader(Protocol):
@@ -28,7 +22,7 @@ class Leader(Protocol):
     def read(self) -> LeaderReading: ...
 
     def command_torque(self, tau: np.ndarray) -> None:
-        """Joint torques to render this tick (already compensated and saturated)."""
+        """Joint torques to render this tick (already compensated, saturated and finite)."""
 
     def safe_stop(self) -> None:
         """Torque off: called on every exit path and fault."""
@@ -40,8 +34,8 @@ class OrientationSource(Protocol):
     def orientation(self) -> np.ndarray: ...
 
 
-class HandInput(Protocol):
-    """Trigger or glove: gripper closure in [0, 1] (0 open, 1 closed)."""
+class GripperInput(Protocol):
+    """A trigger or a glove, read as the gripper's closure in [0, 1] (0 open, 1 closed)."""
 
     def closure(self) -> float: ...
 

@@ -3,10 +3,15 @@
 leader read → retarget (tip + IMU → EE target) → IK → follower command → follower state →
 Δee → factor → leader torque. Parts are interchangeable behind the interfaces in
 `acef.teleop.interfaces`; simulated parts are moved by `advance(dt)` at the end of the tick.
+
+Every value that crosses a stage boundary is checked once per tick: a NaN or an infinity
+(a sensor glitch, a bug) puts the leader in its safe state and stops the loop with a
+`NonFiniteError` that names the stage and the value; it never reaches a motor.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -15,14 +20,15 @@ from typing import Protocol
 import numpy as np
 
 from acef.control.targets import TargetDerivatives
-from acef.feedback.spring import FeedbackState, VirtualSpring
+from acef.errors import NonFiniteError
+from acef.feedback.spring import FeedbackConfig, FeedbackState, VirtualSpring
 from acef.ik.solver import AugmentedIK
 from acef.leader.arm import LeaderArm
 from acef.leader.haptics import HapticRenderer
 from acef.retarget.orientation import OrientationMap
 from acef.retarget.workspace import Clutch
 from acef.teleop.clock import RateClock
-from acef.teleop.interfaces import Follower, HandInput, Leader, OrientationSource
+from acef.teleop.interfaces import Follower, GripperInput, Leader, OrientationSource
 from acef.teleop.telemetry import StageTimes
 
 
@@ -45,13 +51,20 @@ class Tick:
     ee_velocity: np.ndarray
     feedback: FeedbackState
     leader_torque: np.ndarray
+    work_s: float
 
 
-class NoHand:
+class OpenGripper:
     """No trigger or glove attached: the gripper stays open."""
 
     def closure(self) -> float:
         return 0.0
+
+
+def _finite(*values: np.ndarray) -> bool:
+    """One check for several arrays: a sum of squares is finite only if every entry is (squares
+    cannot cancel an infinity, and a NaN spreads)."""
+    return math.isfinite(sum(float(np.dot(v, v)) for v in values))
 
 
 class TeleopLoop:
@@ -65,7 +78,7 @@ class TeleopLoop:
         clutch: Clutch,
         orientation: OrientationMap,
         spring: VirtualSpring,
-        hand: HandInput | None = None,
+        gripper_input: GripperInput | None = None,
         simulated: Sequence[Simulated] = (),
         clock: RateClock | None = None,
     ):
@@ -78,13 +91,40 @@ class TeleopLoop:
         self.orientation = orientation
         self.spring = spring
         self.renderer = HapticRenderer(arm)
-        self.hand = hand or NoHand()
+        self.gripper_input = gripper_input or OpenGripper()
         self.simulated = list(simulated)
         self.dt = follower.dt
         self.clock = clock or RateClock(1.0 / self.dt, realtime=False)
         self.times = StageTimes()
         self.derivatives = TargetDerivatives(ik.q, self.dt)
         self.sim_time = 0.0
+
+    @classmethod
+    def anchored(
+        cls,
+        leader: Leader,
+        arm: LeaderArm,
+        imu: OrientationSource,
+        follower: Follower,
+        ik: AugmentedIK,
+        clutch: Clutch,
+        feedback: FeedbackConfig | None = None,
+        gripper_input: GripperInput | None = None,
+        simulated: Sequence[Simulated] = (),
+    ) -> TeleopLoop:
+        """The loop with the IMU's current reading as the robot's home orientation (the
+        operator holds the calibration pose at start, so nothing jumps); the clutch's map is
+        anchored likewise: `Clutch(WorkspaceMap.anchored(arm.fk(leader.read().q), home, s))`.
+
+        Build the IK before arming a hardware leader: its bus watchdog (100 ms) must not see
+        the host fall silent while the IK model compiles.
+        """
+        workspace = clutch.workspace
+        orientation = OrientationMap(ik.tcp_pose()[1], workspace.rotation)
+        orientation.calibrate(imu.orientation())
+        spring = VirtualSpring(feedback or FeedbackConfig(), workspace)
+        return cls(leader, arm, imu, follower, ik, clutch, orientation, spring,
+                   gripper_input=gripper_input, simulated=simulated)
 
     def tick(self) -> Tick:
         t0 = time.perf_counter()
@@ -94,31 +134,57 @@ class TeleopLoop:
         t1 = time.perf_counter()
         ee_target = self.clutch.target(tip)
         quat_target = self.orientation.target(self.imu.orientation())
-        gripper = self.hand.closure()
+        gripper = self.gripper_input.closure()
+        if not (_finite(tip, tip_velocity, quat_target) and math.isfinite(gripper)):
+            self._stop_on_nonfinite("leader/retarget", {
+                "leader q": reading.q, "leader qd": reading.qd, "orientation": quat_target,
+                "gripper": np.array([gripper])})
         t2 = time.perf_counter()
         q_target = self.ik.step(ee_target, quat_target, self.dt)
+        if not _finite(q_target):
+            self._stop_on_nonfinite("ik", {"q_target": q_target})
         t3 = time.perf_counter()
         self.follower.set_gripper(gripper)
         qd_target, qdd_target = self.derivatives.update(q_target)
         self.follower.step(q_target, qd_target, qdd_target)
         ee = self.follower.tcp_position()
         ee_velocity = self.follower.tcp_velocity()
+        if not _finite(ee, ee_velocity):
+            self._stop_on_nonfinite("follower", {"follower TCP": ee,
+                                                 "follower TCP velocity": ee_velocity})
         t4 = time.perf_counter()
         feedback = self.spring.update(ee_target, ee, ee_velocity, tip, tip_velocity, self.dt)
         t5 = time.perf_counter()
-        tau = self.renderer.torque(reading.q, reading.qd, feedback.force)
+        tau = self.renderer.torque(reading.q, reading.qd, feedback.force, jacobian)
+        if not _finite(feedback.force, tau):
+            self._stop_on_nonfinite("feedback/render", {"feedback force": feedback.force,
+                                                        "leader torque": tau})
         self.leader.command_torque(tau)
         t6 = time.perf_counter()
         for part in self.simulated:
             part.advance(self.dt)
         t7 = time.perf_counter()
-        self.times.add([t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5, t7 - t6])
+        self.times.add((t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t6 - t5, t7 - t6))
         self.clock.wait(t7 - t0)
         self.sim_time += self.dt
         return Tick(
             self.sim_time, reading.q, tip, ee_target, quat_target, q_target, gripper, ee,
-            ee_velocity, feedback, tau,
+            ee_velocity, feedback, tau, t7 - t0,
         )
+
+    def _stop_on_nonfinite(self, stage: str, values: dict[str, np.ndarray]) -> None:
+        self.stop()
+        name, value = next(((k, v) for k, v in values.items() if not _finite(v)),
+                           next(iter(values.items())))
+        raise NonFiniteError(stage, name, np.round(np.asarray(value, dtype=float), 6).tolist())
+
+    def telemetry(self) -> dict:
+        """The loop's health: clock figures, stage timings, IK ticks without a solution."""
+        return {
+            **self.clock.summary(),
+            "ik_no_solution_ticks": self.ik.no_solution,
+            "stages": self.times.summary(),
+        }
 
     def stop(self) -> None:
         """Safe state: leader torque off; the follower holds its last target."""

@@ -1,38 +1,33 @@
-"""`acef teleop`: the closed loop on whatever is on the ports — real drivers, or simulation.
+"""The hardware session: the loop on the Dynamixel leader and a wrist IMU, paced in real time.
 
-`--leader PORT` opens the Dynamixel leader through its calibration; `--leader sim` puts the
-simulated operator on the simulated leader. `--imu PORT` reads a wrist IMU of `--imu-kind`;
-`--imu sim` gives the simulated operator's wrist (or a fixed orientation with a real leader).
-`--trigger-id ID` adds the gripper trigger, a Dynamixel on the leader's bus (its calibration
-next to the leader's, or `--trigger-calibration`): its position is the gripper closure.
-The follower is the simulated robot. Every exit path leaves the leader's torque off and the
-follower holding.
+Every device is opened and checked before the leader's motors are armed: the IMU must be
+streaming, the leader's pose must match its calibration (torque off), the IK and the follower
+are built. Arming starts the motors' bus watchdog (100 ms), so it happens last, right before
+the first tick; a slow start of any other device can no longer trip it. Every exit path
+leaves the leader's torque off and the follower holding.
+
+The follower is the caller's (a simulated robot today, a real one behind the same interface).
 """
 
 from __future__ import annotations
 
 import contextlib
-import logging
 import time
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from acef.devices.imu import ImuAlignment, ImuReader, open_imu
+from acef.devices.leader_hw import DynamixelLeader, open_leader
 from acef.feedback.spring import FeedbackConfig
 from acef.ik.solver import AugmentedIK
-from acef.leader.arm import LeaderArm
-from acef.robots.registry import get_spec
-from acef.robots.scene import TableLayout
+from acef.retarget.workspace import Clutch, WorkspaceMap
 from acef.robots.spec import RobotSpec
-from acef.sim.follower import SimFollower
 from acef.teleop.clock import RateClock
-from acef.teleop.demo import demo_plan
+from acef.teleop.interfaces import Follower, OrientationSource
 from acef.teleop.loop import TeleopLoop
-from acef.teleop.sim_system import assemble_loop, build_sim_teleop
 
-log = logging.getLogger("acef.teleop")
+WORKSPACE_SCALE = 1.5
 
 
 class ImuOrientation:
@@ -60,90 +55,71 @@ class FixedOrientation:
 
 
 @dataclass
+class HardwareSession:
+    """A loop on hardware, every device open and checked, the leader not yet armed."""
+
+    loop: TeleopLoop
+    leader: DynamixelLeader
+
+    def arm(self) -> TeleopLoop:
+        """Arm the leader's motors and start the clock: tick the loop from now on."""
+        self.leader.arm_motors()
+        self.loop.clock.start()
+        return self.loop
+
+
+@dataclass
 class SessionResult:
     ticks: int
     seconds: float
     rate_hz: float
-    deadline_misses: int
-    stages: dict
+    loop: dict  # `TeleopLoop.telemetry()`: deadlines, lateness, IK, stage timings
     stopped_by: str
 
 
-def hardware_loop(
+def open_hardware_session(
     stack: contextlib.ExitStack,
     spec: RobotSpec,
+    follower: Follower,
     leader_port: str,
     imu_port: str = "sim",
     imu_kind: str | None = None,
     calibration: str | None = None,
     feedback: FeedbackConfig | None = None,
-    rate_hz: float = 500.0,
-    scene: mujoco.MjSpec | None = None,
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
-) -> TeleopLoop:
-    """The loop on the Dynamixel leader (and a wrist IMU), paced in real time.
+    accept_slow_usb: bool = False,
+) -> HardwareSession:
+    """Open the IMU and the leader, check both, build the loop; arm with `session.arm()`.
 
-    The IK and the follower are built before the leader is armed, so its bus watchdog never
-    sees the host fall silent; devices close (torque off) when `stack` unwinds. With
-    `trigger_id` the trigger motor on the leader's bus is the loop's hand (gripper closure).
+    Devices close (torque off) when `stack` unwinds. `imu_port="sim"` keeps the tool at its
+    home orientation. With `trigger_id` the trigger motor on the leader's bus is the loop's
+    gripper input. A USB adapter whose latency timer is above 1 ms is refused unless
+    `accept_slow_usb` (then it is a warning).
     """
-    from acef.devices.leader_hw import open_leader
-
-    follower = SimFollower(spec, scene=scene, substeps=max(1, round(1.0 / rate_hz / 0.001)))
     ik = AugmentedIK(spec)
-    leader = stack.enter_context(
-        open_leader(
-            leader_port, calibration_path=calibration, latency_policy="warn",
-            trigger_id=trigger_id, trigger_calibration_path=trigger_calibration,
-        )
-    )
-    imu = (
+    imu: OrientationSource = (
         FixedOrientation() if imu_port == "sim"
         else ImuOrientation(stack.enter_context(open_imu(imu_kind or "", imu_port)))
     )
-    loop, _ = assemble_loop(
-        leader, LeaderArm(), imu, follower, spec, feedback, hand=leader.hand, ik=ik
+    leader = open_leader(
+        leader_port, calibration_path=calibration, trigger_id=trigger_id,
+        trigger_calibration_path=trigger_calibration,
+        latency_policy="warn" if accept_slow_usb else "refuse",
     )
+    stack.callback(leader.close)
+    leader.connect()
+    workspace = WorkspaceMap.anchored(leader.arm.fk(leader.read().q), ik.tcp_pose()[0],
+                                      WORKSPACE_SCALE)
+    loop = TeleopLoop.anchored(leader, leader.arm, imu, follower, ik, Clutch(workspace),
+                               feedback, gripper_input=leader.trigger)
     loop.clock = RateClock(1.0 / loop.dt, realtime=True)
     stack.callback(loop.stop)
-    return loop
+    return HardwareSession(loop, leader)
 
 
-def run_teleop(
-    robot: str,
-    leader_port: str = "sim",
-    imu_port: str = "sim",
-    imu_kind: str | None = None,
-    seconds: float | None = None,
-    rate_hz: float = 500.0,
-    calibration: str | None = None,
-    feedback: FeedbackConfig | None = None,
-    trigger_id: int | None = None,
-    trigger_calibration: str | None = None,
-) -> SessionResult:
-    """Run until `seconds` (default: the simulated operator's script, or Ctrl-C on hardware)."""
-    spec = get_spec(robot)
-    with contextlib.ExitStack() as stack:
-        if leader_port == "sim":
-            table = TableLayout().table_top_in_base
-            plan = demo_plan()
-            system = build_sim_teleop(spec, lambda home: plan(home, table), feedback)
-            loop = system.loop
-            loop.clock = RateClock(1.0 / loop.dt, realtime=True)
-            stack.callback(loop.stop)
-            seconds = seconds or system.rig.script.duration
-        else:
-            loop = hardware_loop(
-                stack, spec, leader_port, imu_port, imu_kind, calibration, feedback, rate_hz,
-                trigger_id=trigger_id, trigger_calibration=trigger_calibration,
-            )
-        return _drive(loop, seconds)
-    raise AssertionError("unreachable")
-
-
-def _drive(loop, seconds: float | None) -> SessionResult:
-    loop.clock.start()
+def drive(loop: TeleopLoop, seconds: float | None) -> SessionResult:
+    """Tick until `seconds` of loop time (None: until Ctrl-C); the clock must be started."""
     start = time.perf_counter()
     ticks, stopped_by = 0, "time"
     try:
@@ -153,7 +129,5 @@ def _drive(loop, seconds: float | None) -> SessionResult:
     except KeyboardInterrupt:
         stopped_by = "interrupt"
     elapsed = time.perf_counter() - start
-    return SessionResult(
-        ticks, elapsed, ticks / elapsed if elapsed > 0 else 0.0, loop.clock.misses,
-        loop.times.summary(), stopped_by,
-    )
+    return SessionResult(ticks, elapsed, ticks / elapsed if elapsed > 0 else 0.0,
+                         loop.telemetry(), stopped_by)

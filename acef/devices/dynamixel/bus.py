@@ -48,6 +48,8 @@ from dynamixel_sdk import (
 from dynamixel_sdk.protocol2_packet_handler import Protocol2PacketHandler
 from numpy.typing import ArrayLike
 
+from acef.errors import DeviceError
+
 from . import control_table as ct
 from .control_table import XM430, OperatingMode, Register
 from .protocol import (
@@ -67,7 +69,7 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _SETUP_TRIES = 3  # set-up transactions retry a lost reply; the tick never retries
 
 
-class BusError(RuntimeError):
+class BusError(DeviceError):
     """The bus cannot be used as asked (port, baud rate, latency timer, motor model)."""
 
 

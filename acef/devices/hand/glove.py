@@ -31,6 +31,7 @@ import numpy as np
 
 from acef.devices.hand.command import HandCommand
 from acef.devices.stream import BackgroundReader
+from acef.errors import DeviceError, InputError
 
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")
 LOOPBACK = "127.0.0.1"
@@ -48,7 +49,7 @@ class GloveReject(StrEnum):
     OUT_OF_ORDER = "out_of_order"
 
 
-class GloveStaleError(RuntimeError):
+class GloveStaleError(DeviceError):
     """No valid glove packet within the allowed age."""
 
 
@@ -227,9 +228,9 @@ class GloveCalibration:
     def __post_init__(self) -> None:
         for f in FINGERS:
             if f not in self.open or f not in self.closed:
-                raise ValueError(f"glove calibration lacks finger {f!r}")
+                raise InputError(f"glove calibration lacks finger {f!r}")
             if len(self.open[f]) != len(self.closed[f]):
-                raise ValueError(f"finger {f!r}: open and closed have different joint counts")
+                raise InputError(f"finger {f!r}: open and closed have different joint counts")
 
     @classmethod
     def from_samples(
@@ -237,7 +238,7 @@ class GloveCalibration:
     ) -> GloveCalibration:
         """Average samples recorded with the hand held open, then closed."""
         if not open_samples or not closed_samples:
-            raise ValueError("need samples of both the open and the closed hand")
+            raise InputError("need samples of both the open and the closed hand")
 
         def mean(samples: Sequence[GloveSample]) -> dict[str, list[float]]:
             return {f: np.mean([s.fingers[f] for s in samples], axis=0).tolist() for f in FINGERS}
@@ -262,14 +263,14 @@ class GloveInput:
     ) -> None:
         unknown = set(fingers) - set(FINGERS)
         if unknown or not fingers:
-            raise ValueError(f"fingers must be a non-empty subset of {FINGERS}, got {fingers}")
+            raise InputError(f"fingers must be a non-empty subset of {FINGERS}, got {fingers}")
         self.source = source
         self.fingers = tuple(fingers)
         o = np.concatenate([np.asarray(calibration.open[f], float) for f in self.fingers])
         c = np.concatenate([np.asarray(calibration.closed[f], float) for f in self.fingers])
         use = np.abs(c - o) >= min_span_rad
         if not use.any():
-            raise ValueError("no joint moves enough between open and closed calibration poses")
+            raise InputError("no joint moves enough between open and closed calibration poses")
         self._use = use
         self._open = o[use]
         self._span = (c - o)[use]

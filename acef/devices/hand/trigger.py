@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from acef.devices.hand.command import HandCommand
+from acef.errors import InputError
 
 CURRENT_BASED_POSITION = 5  # Dynamixel operating mode
 MIN_SPAN_RAD = 0.05
@@ -45,9 +46,9 @@ class TriggerCalibration:
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.open_rad) and math.isfinite(self.closed_rad)):
-            raise ValueError("trigger calibration positions must be finite")
+            raise InputError("trigger calibration positions must be finite")
         if abs(self.span_rad) < MIN_SPAN_RAD:
-            raise ValueError(
+            raise InputError(
                 f"open and closed trigger positions are {abs(self.span_rad):.3f} rad apart; "
                 f"need at least {MIN_SPAN_RAD} rad: was the trigger pulled during calibration?"
             )
@@ -87,9 +88,9 @@ class TriggerSpring:
 
     def __post_init__(self) -> None:
         if not 0.0 < self.goal_current_a <= 1.0:
-            raise ValueError("trigger goal current must be in (0, 1] A")
+            raise InputError("trigger goal current must be in (0, 1] A")
         if not 0 < self.position_p_gain <= 16383:
-            raise ValueError("position P gain must be in 1..16383")
+            raise InputError("position P gain must be in 1..16383")
 
 
 @dataclass(frozen=True)
@@ -116,7 +117,7 @@ class TriggerInput:
         deadband: float = 0.03,
     ) -> None:
         if not 0.0 <= deadband < 0.5:
-            raise ValueError("deadband must be in [0, 0.5)")
+            raise InputError("deadband must be in [0, 0.5)")
         self.calibration = calibration
         self.spring = spring or TriggerSpring()
         self.deadband = deadband

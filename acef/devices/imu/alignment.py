@@ -30,8 +30,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
+from acef.errors import AcefError
 
-class NotCalibratedError(RuntimeError):
+
+class NotCalibratedError(AcefError, RuntimeError):
     """Orientation requested before a reference pose was captured."""
 
 

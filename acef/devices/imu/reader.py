@@ -27,11 +27,12 @@ import serial
 from acef.devices.imu import bno055, bno08x_rvc, quat, wt901
 from acef.devices.imu.framing import DecodeStats, Reject
 from acef.devices.stream import BackgroundReader
+from acef.errors import DeviceError, InputError
 
 GRAVITY = 9.80665
 
 
-class ImuError(RuntimeError):
+class ImuError(DeviceError):
     """An IMU could not be opened, configured or read."""
 
 
@@ -442,7 +443,7 @@ def open_imu(kind: str, port: str, **kw: Any) -> ImuReader:
     try:
         cls = READERS[kind]
     except KeyError:
-        raise ValueError(
+        raise InputError(
             f"unknown IMU kind {kind!r}; valid kinds: {', '.join(sorted(READERS))}"
         ) from None
     return cls(port, **kw).open()

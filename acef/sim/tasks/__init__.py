@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from acef.errors import InputError
 from acef.sim.tasks.base import Task, TaskBase
 from acef.sim.tasks.box_dragging import BoxDragging
 from acef.sim.tasks.box_stacking import BoxStacking
@@ -35,7 +36,7 @@ TASKS: dict[str, Callable[..., TaskBase]] = {
 def make_task(name: str, **kwargs: object) -> TaskBase:
     """A task by name, with its keyword parameters (e.g. direction="forward_backward")."""
     if name not in TASKS:
-        raise ValueError(f"unknown task '{name}'; valid tasks: {', '.join(TASKS)}")
+        raise InputError(f"unknown task '{name}'; valid tasks: {', '.join(TASKS)}")
     return TASKS[name](**kwargs)
 
 

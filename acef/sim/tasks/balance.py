@@ -60,6 +60,8 @@ class BalanceScale:
         self._state: dict[str, _Resting] = {}
         self._blocks: dict[str, np.ndarray] = {}
 
+    pan_half_thickness = PAN_HALF_THICKNESS  # public: a person sees how thick a pan is
+
     @property
     def pan_names(self) -> tuple[str, str]:
         return f"{self.prefix}_pan_near", f"{self.prefix}_pan_far"

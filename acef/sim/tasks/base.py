@@ -133,6 +133,14 @@ class TaskBase:
             self._last_update = float(data.time)
             self._update(model, data)
 
+    def finish(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """A last metric update at the end of a trial, so `metrics` describes the final state
+        (the periodic update may be up to one `period` old)."""
+        if data.time > self._last_update:
+            self._elapsed = float(data.time) - self._t0
+            self._last_update = float(data.time)
+            self._update(model, data)
+
     def _update(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """The task's own metric update, at most once per `period`."""
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from acef.errors import InputError
 from acef.metrics.tasks import force_consistency, mean_sd
 from acef.robots.scene import TABLE, TableLayout
 from acef.sim.tasks.base import Contacts, SceneIndex, TaskBase
@@ -154,7 +155,7 @@ class TableMopping(TaskBase):
     ):
         super().__init__(layout)
         if direction not in LINES:
-            raise ValueError(f"direction must be one of {sorted(LINES)}, got '{direction}'")
+            raise InputError(f"direction must be one of {sorted(LINES)}, got '{direction}'")
         self.direction = direction
         self.table_friction = table_friction
         self.coverage_threshold = coverage_threshold

@@ -1,33 +1,41 @@
-"""The leader side in simulation: the simulated leader arm with the simulated operator on it.
+"""The leader side in simulation: the simulated leader arm with a simulated operator on it.
 
-It is a `Leader` to the loop, exactly as the Dynamixel leader is; the only extra is
-`advance(dt)`, which moves the operator's hand and steps the leader's physics.
+It is a `Leader` to the loop, exactly as the Dynamixel leader is, and the operator's trigger
+(`GripperInput`) and true wrist orientation; the only extra is `advance(dt)`, which moves the
+operator's hand and steps the leader's physics.
 """
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
+from acef.leader.reading import LeaderReading
 from acef.leader.sim import SimulatedLeader
-from acef.operator.hand import ScriptedHand
+from acef.operator.hand import Hand
 from acef.retarget.orientation import gripper_command
-from acef.teleop.interfaces import LeaderReading
+
+
+class SimOperator(Protocol):
+    """A simulated person at the leader (`ScriptedOperator`, `ReactiveOperator`)."""
+
+    hand: Hand
+    label: str
+    done: bool
+    duration: float | None
+
+    def force(self, tip: np.ndarray, tip_velocity: np.ndarray, dt: float) -> np.ndarray: ...
+
+    def grip(self) -> float: ...
+
+    def orientation(self) -> np.ndarray: ...
 
 
 class SimLeaderRig:
-    def __init__(
-        self,
-        leader: SimulatedLeader,
-        operator: ScriptedHand,
-        hand_orientation: np.ndarray | None = None,
-    ):
+    def __init__(self, leader: SimulatedLeader, operator: SimOperator):
         self.leader = leader
         self.operator = operator
-        self.hand = operator.hand
-        self.script = operator.script
-        self.hand_orientation = (
-            np.array([1.0, 0.0, 0.0, 0.0]) if hand_orientation is None else hand_orientation
-        )
         self._tau = np.zeros(3)
         self.stopped = False
 
@@ -54,9 +62,9 @@ class SimLeaderRig:
             self.leader.step(self._tau, force)
 
     def closure(self) -> float:
-        """The operator's trigger, as scripted (a `HandInput`)."""
+        """The operator's trigger (a `GripperInput`)."""
         return gripper_command(self.operator.grip())
 
     def orientation(self) -> np.ndarray:
         """The operator's true wrist orientation (what an ideal IMU would read)."""
-        return self.hand_orientation
+        return self.operator.orientation()

@@ -2,8 +2,8 @@
 feedback, one ACT policy trained on each, both evaluated on the same held-out task seeds.
 
 Where the demonstrations come from (`source`):
-- "teleop" (default): Lift, Stack and Wipe are teleoperated by the simulated operators of
-  `acef.experiments.task_teleop` through the leader, N attempts per arm, the "force" strategy
+- "teleop" (default): Lift, Stack and Wipe are teleoperated by the simulated task operators of
+  `acef.sim.builder` through the leader, N attempts per arm, the "force" strategy
   with feedback and the "vision" strategy without (`acef.learn.teleop`); the collection
   success rate and time are those attempts', and only the successful ones are trained on. An
   arm with no successful attempt is reported as "no successful demonstrations", untrained;
@@ -25,11 +25,18 @@ from typing import Any
 
 import numpy as np
 
-from acef.learn.act import ACTConfig, make_config
-from acef.learn.evaluate import EVAL_SEED, evaluate
-from acef.learn.scripted import scripted_lift_demos
-from acef.learn.teleop import MAX_SECONDS, TASKS, teleop_demos
-from acef.learn.train import train
+from acef.errors import InputError
+from acef.learn import (
+    EVAL_SEED,
+    MAX_SECONDS,
+    TASKS,
+    ACTConfig,
+    evaluate,
+    make_config,
+    scripted_lift_demos,
+    teleop_demos,
+    train,
+)
 from acef.record.hdf5 import DatasetReader
 from acef.record.session import TASK_PLAN_ATTR, record_sim
 from acef.sim.tasks import make_task
@@ -48,7 +55,7 @@ PAPER_ROBOT = {"lift": "panda", "stack": "xarm7", "wipe": "panda"}
 def demonstrator(task: str, source: str = "scripted") -> str | None:
     """"teleop", "record_sim", "scripted" or None: who demonstrates `task` for `source`."""
     if source not in ("teleop", "scripted"):
-        raise ValueError(f"unknown source '{source}'; valid: teleop, scripted")
+        raise InputError(f"unknown source '{source}'; valid: teleop, scripted")
     if source == "teleop":
         return "teleop" if task in TASKS else None
     if getattr(make_task(task), TASK_PLAN_ATTR, None) is not None:
@@ -84,7 +91,7 @@ def collect(task: str, n: int, out: Path, feedback: bool, seed: int, robot: str,
                           image_size=image_size or (128, 128), progress=progress)
         rate = info["successes"] / info["episodes"]
     else:
-        raise ValueError(f"no demonstrator for task '{task}'")
+        raise InputError(f"no demonstrator for task '{task}'")
     with DatasetReader(out) as reader:
         rec_hz = float(reader.env_args["env_kwargs"]["record_hz"])
         seconds = [reader.episode_length(k) / rec_hz for k in reader
@@ -102,7 +109,7 @@ def _fit_config(config: ACTConfig, dataset: Path) -> ACTConfig:
     keys = tuple(k for k in config.state_keys if k in features)
     missing = [k for k in (*config.camera_keys, *config.action_keys) if k not in features]
     if missing or not keys:
-        raise ValueError(f"{dataset}: lacks {missing or list(config.state_keys)} for this config")
+        raise InputError(f"{dataset}: lacks {missing or list(config.state_keys)} for this config")
     return ACTConfig.from_dict({**config.to_dict(), "state_keys": keys})
 
 

@@ -17,8 +17,7 @@ import numpy as np
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.stability import feedback_correlation, stability_report
 from acef.robots.registry import get_spec
-from acef.robots.scene import TableLayout
-from acef.teleop.sim_system import RobotWaypoints, build_sim_teleop
+from acef.sim.builder import RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
 
 CONTACT_WINDOW_S = 0.02  # the true force is read as a 50 Hz force sensor would
 CONTACT_THRESHOLD_N = 1.0
@@ -78,30 +77,31 @@ def smoothed(signal: np.ndarray, window: int) -> np.ndarray:
     return np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="valid"), 0, padded)
 
 
-def run_scenario(system, seconds: float) -> tuple[RunLog, float]:
+def run_scenario(system: SimTeleop, seconds: float) -> tuple[RunLog, float]:
     """Tick the loop for `seconds` of simulated time; returns the log and the wall time."""
     loop, rig = system.loop, system.rig
     n = round(seconds / loop.dt)
     cols = {name: np.zeros((n, 3)) for name in (
         "rendered", "felt", "contact", "delta", "tip", "ee", "torque")}
-    factor, stamps, labels = np.zeros(n), np.zeros(n), []
+    factor, stamps, work, labels = np.zeros(n), np.zeros(n), np.zeros(n), []
     start = time.perf_counter()
     for i in range(n):
         tick = loop.tick()
         stamps[i] = tick.time
         cols["rendered"][i] = system.workspace.direction_to_robot(tick.feedback.force)
-        cols["felt"][i] = system.workspace.direction_to_robot(rig.hand.felt_force)
+        cols["felt"][i] = system.workspace.direction_to_robot(system.operator.hand.felt_force)
         cols["contact"][i] = system.contact.on_robot(system.follower.data)
         cols["delta"][i] = tick.feedback.delta_ee
         cols["tip"][i] = tick.tip
         cols["ee"][i] = tick.ee
         cols["torque"][i] = tick.leader_torque
         factor[i] = tick.feedback.factor
+        work[i] = tick.work_s
         labels.append(rig.label)
     wall = time.perf_counter() - start
     log = RunLog(
         stamps, np.array(labels), cols["rendered"], cols["felt"], cols["contact"], factor,
-        cols["delta"], cols["tip"], cols["ee"], cols["torque"], loop.times.tick_times()[-n:],
+        cols["delta"], cols["tip"], cols["ee"], cols["torque"], work,
     )
     return log, wall
 
@@ -198,13 +198,12 @@ def run_demo(
 ) -> dict:
     spec = get_spec(robot)
     config = feedback or FeedbackConfig()
-    plan = demo_plan(seconds)
-    table_height = TableLayout().table_top_in_base
-    system = build_sim_teleop(spec, lambda home: plan(home, table_height), feedback=config)
-    log, wall = run_scenario(system, system.rig.script.duration)
+    system = build_sim_teleop(spec, ScriptedPlan(demo_plan(seconds)), feedback=config)
+    log, wall = run_scenario(system, system.duration)
     summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
-    summary["stages"] = system.loop.times.summary()
-    summary["deadline_misses"] = system.loop.clock.misses
+    telemetry = system.loop.telemetry()
+    summary["stages"] = telemetry.pop("stages")
+    summary["loop"] = telemetry
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -226,4 +225,13 @@ def format_summary(summary: dict) -> str:
         f"  tick median {s['tick_us_median']:.0f} µs, p99 {s['tick_us_p99']:.0f} µs, "
         f"real-time factor {s['realtime_factor']:.2f} at {s['params']['rate_hz']:.0f} Hz "
         f"({s['wall_realtime_factor']:.2f} with the demo's logging)",
+        loop_line(s["loop"]),
     ])
+
+
+def loop_line(loop: dict) -> str:
+    """The loop's health in one line: deadlines, lateness, IK."""
+    return (f"  loop: {loop['deadline_misses']} of {loop['ticks']} ticks missed their "
+            f"{1e6 / loop['rate_hz']:.0f} µs deadline (worst by {loop['worst_lateness_us']:.0f}"
+            f" µs), {loop['late_wakeups']} late wake-ups, {loop['ik_no_solution_ticks']} IK "
+            "steps without a solution")

@@ -1,0 +1,5 @@
+import sys
+
+from acef.cli.main import main
+
+sys.exit(main())

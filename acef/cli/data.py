@@ -1,0 +1,153 @@
+"""`acef record`, `acef dataset`, `acef export`, `acef replay`: demonstrations and their data."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from acef.cli.options import (
+    add_feedback,
+    add_imu_kind,
+    add_json,
+    add_robot,
+    add_slow_usb,
+    print_json,
+)
+
+
+def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.sim.tasks import TASKS
+
+    record = verbs.add_parser("record", help="record demonstrations with the simulated operator")
+    record.add_argument("--task", choices=sorted(TASKS),
+                        help="a task of the suite (default: the demo scene)")
+    add_robot(record)
+    record.add_argument("--episodes", type=int, default=1)
+    record.add_argument("--out", required=True, help="dataset folder")
+    add_feedback(record)
+    record.add_argument("--rate", type=float, default=20.0, help="recording rate (Hz)")
+    record.add_argument("--image-size", type=int, default=128, help="camera images (px)")
+    record.add_argument("--seed", type=int, default=0)
+    record.add_argument("--max-seconds", type=float, help="cut each episode after this long")
+    record.add_argument("--leader", help="record a person on the real leader at this port")
+    record.add_argument("--imu", default="sim", help="with --leader: the wrist IMU's port")
+    add_imu_kind(record)
+    record.add_argument("--calibration", help="with --leader: the leader calibration file")
+    add_slow_usb(record)
+    record.set_defaults(run=_record)
+
+    replay = verbs.add_parser("replay", help="restore a recorded episode's states, re-render")
+    replay.add_argument("dir")
+    replay.add_argument("--episode", type=int, required=True)
+    replay.add_argument("--render", help="write an mp4 of the replay here")
+    replay.add_argument("--through-controller", action="store_true",
+                        help="also re-run the recorded joint targets through the controller")
+    replay.set_defaults(run=_replay)
+
+    export = verbs.add_parser("export", help="convert a dataset to another format")
+    export.add_argument("format", choices=["lerobot"])
+    export.add_argument("dir")
+    export.add_argument("--to", required=True)
+    export.add_argument("--overwrite", action="store_true")
+    export.set_defaults(run=_export)
+
+    dataset = verbs.add_parser("dataset", help="inspect a dataset")
+    dataset.add_argument(
+        "what", choices=["info", "scripted-lift"],
+        help="info: summarise DIR; scripted-lift: write scripted Lift demonstrations to DIR",
+    )
+    dataset.add_argument("dir")
+    add_json(dataset)
+    dataset.add_argument("--episodes", type=int, default=20, help="scripted-lift: how many")
+    dataset.add_argument("--seed", type=int, default=0, help="scripted-lift: first task seed")
+    dataset.add_argument("--no-feedback", action="store_true",
+                         help="scripted-lift: the demonstrator without the force cue")
+    dataset.set_defaults(run=_dataset)
+
+
+def _record(args: argparse.Namespace) -> int:
+    from acef.record.session import record_hardware, record_sim
+
+    feedback = args.feedback == "on"
+    size = (args.image_size, args.image_size)
+    if args.leader:
+        pid = os.getpid()
+
+        def on_event(name: str, value: object) -> None:
+            if name == "ready":
+                print(f"recording to {args.out}: 'kill -USR1 {pid}' starts/stops an episode, "
+                      f"'kill -USR2 {pid}' discards it, Ctrl-C ends the session", flush=True)
+            elif name in ("begin", "end", "discard"):
+                print(f"episode {value}: {name}", flush=True)
+
+        results = record_hardware(
+            args.robot, args.leader, args.out, args.imu, args.imu_kind, args.calibration,
+            feedback=feedback, velocity_term=args.velocity_term, rate_hz=args.rate,
+            image_size=size, on_event=on_event, accept_slow_usb=args.accept_slow_usb,
+        )
+        print(f"committed {sum(r.number is not None for r in results)} episodes to {args.out}")
+        return 0
+    summary = record_sim(
+        args.robot, args.task, args.episodes, args.out, feedback=feedback,
+        velocity_term=args.velocity_term, rate_hz=args.rate, image_size=size, seed=args.seed,
+        max_seconds=args.max_seconds,
+    )
+    print(
+        f"recorded {summary['episodes']} episodes ({summary['frames']} frames, "
+        f"{summary['successes']} successful) to {summary['path']}; control tick median "
+        f"{summary['tick_us_median']:.0f} µs, p99 {summary['tick_us_p99']:.0f} µs; "
+        f"renderer {summary['render'].get('fps', 0):.1f} frames/s"
+    )
+    return 0
+
+
+def require_dataset(path: str) -> None:
+    from acef.errors import InputError
+    from acef.record import dataset_file
+
+    if not dataset_file(path).is_file():
+        raise InputError(
+            f"no dataset at {path} (expected {dataset_file(path)}); record one with "
+            f"'acef record --out {path}'"
+        )
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from acef.record.playback import replay
+
+    require_dataset(args.dir)
+    print_json(replay(args.dir, args.episode, render_path=args.render,
+                      through_controller=args.through_controller))
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from acef.record import DatasetReader
+    from acef.record.lerobot import export_lerobot, validate_lerobot
+
+    require_dataset(args.dir)
+    fps = round(DatasetReader(args.dir).env_args["env_kwargs"]["record_hz"])
+    export_lerobot(args.dir, args.to, fps, overwrite=args.overwrite)
+    problems = validate_lerobot(args.to)
+    for problem in problems:
+        print(f"acef export: {problem}", file=sys.stderr)
+    print(f"wrote LeRobot v3.0 dataset to {args.to}" if not problems else "export has problems")
+    return 1 if problems else 0
+
+
+def _dataset(args: argparse.Namespace) -> int:
+    from acef.cli.learn import learn_package
+    from acef.record import dataset_info, format_info
+
+    if args.what == "scripted-lift":
+        print_json(learn_package().scripted_lift_demos(
+            args.episodes, args.dir, seed=args.seed, feedback=not args.no_feedback))
+        return 0
+    require_dataset(args.dir)
+    info = dataset_info(args.dir)
+    if args.json:
+        print_json(info)
+    else:
+        print(format_info(info))
+    return 0

@@ -1,0 +1,63 @@
+"""`acef experiment NAME`: the paper's experiments with simulated operators."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+from acef.cli.options import add_json, add_robot, given, print_json
+
+EXPERIMENTS = {
+    "ablation": "Table I: four velocity terms x four stability metrics",
+    "stacking": "Table II: box stacking, feedback on vs off",
+    "dragging": "Table II: box dragging",
+    "mopping": "Table II: table mopping, both directions",
+    "collection": "Table III: data collection",
+    "imitation": "Table III: policies trained on demonstrations with and without feedback",
+}
+
+
+def register(verbs: argparse._SubParsersAction) -> None:
+    experiment = verbs.add_parser(
+        "experiment", help="the paper's experiments with simulated operators",
+        description="; ".join(f"{k}: {v}" for k, v in EXPERIMENTS.items()))
+    experiment.add_argument("name", choices=list(EXPERIMENTS))
+    add_robot(experiment, default=None)
+    experiment.add_argument("--trials", type=int,
+                            help="simulated operators per condition (default: the experiment's)")
+    experiment.add_argument("--seed", type=int, default=0)
+    add_json(experiment)
+    experiment.add_argument("--demos", type=int, default=50, help="imitation: demos per arm")
+    experiment.add_argument("--steps", type=int, default=2000, help="imitation: train steps")
+    experiment.add_argument("--episodes", type=int, default=20,
+                            help="imitation: evaluation rollouts")
+    experiment.add_argument("--out", default="runs/imitation", help="imitation: work folder")
+    experiment.set_defaults(run=_experiment)
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    if args.name == "imitation":
+        from acef.cli.learn import learn_package
+
+        learn_package()  # one clear message if torch is missing
+        from acef.experiments.imitation import run_imitation_experiment
+
+        result = run_imitation_experiment(
+            n_demos=args.demos, steps=args.steps, episodes=args.episodes, seed=args.seed,
+            out_dir=args.out,
+        )
+        if args.json:
+            print_json(result)
+        else:
+            print(result["table"])
+            for note in result["notes"]:
+                print(f"- {note}")
+        return 0
+    module = importlib.import_module(f"acef.experiments.{args.name}")
+    result = getattr(module, f"run_{args.name}")(seed=args.seed,
+                                                 **given(args, "trials", "robot"))
+    if args.json:
+        print_json(result)
+    else:
+        print(module.format_markdown(result))
+    return 0

@@ -1,0 +1,56 @@
+"""Options that several verbs share; their choices come from the registries, their defaults
+from the library (a test holds the two equal)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from acef.feedback.factor import VELOCITY_TERMS
+from acef.feedback.spring import FeedbackConfig
+
+DEFAULT_FEEDBACK = FeedbackConfig()
+
+
+def add_robot(parser: argparse.ArgumentParser, default: str | None = "panda") -> None:
+    parser.add_argument("--robot", default=default,
+                        help="robot name (see `acef robots`) or the path of a spec file")
+
+
+def add_feedback(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--feedback", choices=["on", "off"], default="on",
+                        help="the force cue (off: the paper's 'regular' condition)")
+    parser.add_argument("--velocity-term", choices=list(VELOCITY_TERMS),
+                        default=DEFAULT_FEEDBACK.velocity_term,
+                        help="h(v) in the feedback factor")
+
+
+def feedback_config(args: argparse.Namespace) -> FeedbackConfig:
+    return FeedbackConfig(enabled=args.feedback == "on", velocity_term=args.velocity_term)
+
+
+def add_imu_kind(parser: argparse.ArgumentParser) -> None:
+    from acef.devices.imu import READERS
+
+    parser.add_argument("--imu-kind", choices=sorted(READERS), help="the wrist IMU's protocol")
+
+
+def add_slow_usb(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--accept-slow-usb", action="store_true",
+        help="run on a USB adapter whose latency timer is above 1 ms (refused by default: "
+             "it caps the loop near 60 Hz), with a warning")
+
+
+def add_json(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print JSON")
+
+
+def given(args: argparse.Namespace, *names: str) -> dict[str, Any]:
+    """The named options the user gave (None means "the library's default")."""
+    return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+
+
+def print_json(value: object) -> None:
+    print(json.dumps(value, indent=2, default=str))

@@ -1,0 +1,55 @@
+"""`acef teleop`: the closed loop on whatever is on the ports — real drivers, or simulation."""
+
+from __future__ import annotations
+
+import argparse
+
+from acef.cli.options import add_feedback, add_imu_kind, add_robot, add_slow_usb, feedback_config
+
+
+def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.sim.session import HARDWARE_RATE_HZ
+
+    teleop = verbs.add_parser("teleop", help="the closed loop on real or simulated parts")
+    add_robot(teleop)
+    teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
+    teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
+    add_imu_kind(teleop)
+    teleop.add_argument("--calibration", help="leader calibration file (default: ~/.config)")
+    teleop.add_argument("--trigger-id", type=int,
+                        help="Dynamixel ID of the gripper trigger on the leader's bus")
+    teleop.add_argument("--trigger-calibration",
+                        help="trigger calibration file (default: next to the leader's, "
+                             "<leader stem>.trigger.json)")
+    teleop.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
+    teleop.add_argument("--rate", type=float, default=HARDWARE_RATE_HZ,
+                        help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
+    add_feedback(teleop)
+    add_slow_usb(teleop)
+    teleop.set_defaults(run=_teleop)
+
+
+def _teleop(args: argparse.Namespace) -> int:
+    import sys
+
+    from acef.errors import DeviceError, InputError, SafetyStop
+    from acef.sim.demo import loop_line
+    from acef.sim.session import run_teleop
+
+    if args.leader == "sim" and args.trigger_id is not None:
+        raise InputError("--trigger-id needs a real leader (--leader PORT)")
+    try:
+        result = run_teleop(
+            args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
+            args.calibration, feedback_config(args), trigger_id=args.trigger_id,
+            trigger_calibration=args.trigger_calibration, accept_slow_usb=args.accept_slow_usb,
+        )
+    except (DeviceError, SafetyStop) as exc:
+        print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)
+        return 2
+    print(f"{result.ticks} ticks in {result.seconds:.1f} s: {result.rate_hz:.0f} Hz, "
+          f"stopped by {result.stopped_by}")
+    print(loop_line(result.loop))
+    for name, value in result.loop["stages"].items():
+        print(f"  {name:<9} median {value['median_us']:7.1f} µs  p99 {value['p99_us']:7.1f} µs")
+    return 0

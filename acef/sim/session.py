@@ -1,0 +1,56 @@
+"""`acef teleop` with the simulated follower: on the real leader, or on the simulated operator.
+
+`--leader PORT` opens the Dynamixel leader through its calibration (`open_hardware_session`:
+every device checked, the motors armed last); `--leader sim` puts the simulated operator on
+the simulated leader and runs the demo's plan in real time. The follower is the simulated
+robot, stepping `substeps_for(rate)` physics steps per tick.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+from acef.feedback.spring import FeedbackConfig
+from acef.robots.registry import get_spec
+from acef.robots.scene import TableLayout
+from acef.sim.builder import ScriptedPlan, build_sim_teleop
+from acef.sim.demo import demo_plan
+from acef.sim.follower import SimFollower, substeps_for
+from acef.teleop.clock import RateClock
+from acef.teleop.session import SessionResult, drive, open_hardware_session
+
+HARDWARE_RATE_HZ = 500.0  # the leader's bus tops out near 700 Hz (`acef bench bus`)
+
+
+def run_teleop(
+    robot: str,
+    leader_port: str = "sim",
+    imu_port: str = "sim",
+    imu_kind: str | None = None,
+    seconds: float | None = None,
+    rate_hz: float = HARDWARE_RATE_HZ,
+    calibration: str | None = None,
+    feedback: FeedbackConfig | None = None,
+    trigger_id: int | None = None,
+    trigger_calibration: str | None = None,
+    accept_slow_usb: bool = False,
+) -> SessionResult:
+    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware)."""
+    spec = get_spec(robot)
+    if leader_port == "sim":
+        system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), feedback=feedback)
+        loop = system.loop
+        loop.clock = RateClock(1.0 / loop.dt, realtime=True)
+        try:
+            loop.clock.start()
+            return drive(loop, seconds or system.duration)
+        finally:
+            loop.stop()
+    layout = TableLayout()
+    follower = SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
+    with contextlib.ExitStack() as stack:
+        session = open_hardware_session(
+            stack, spec, follower, leader_port, imu_port, imu_kind, calibration, feedback,
+            trigger_id, trigger_calibration, accept_slow_usb,
+        )
+        return drive(session.arm(), seconds)
