@@ -68,6 +68,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
 
 def _record(args: argparse.Namespace) -> int:
     from acef.record.session import record_hardware, record_sim
+    from acef.sim.demo import loop_line
 
     feedback = args.feedback == "on"
     size = (args.image_size, args.image_size)
@@ -99,6 +100,7 @@ def _record(args: argparse.Namespace) -> int:
         f"{summary['tick_us_median']:.0f} µs, p99 {summary['tick_us_p99']:.0f} µs; "
         f"renderer {summary['render'].get('fps', 0):.1f} frames/s"
     )
+    print(loop_line(summary["loop"]))
     return 0
 
 

@@ -116,7 +116,8 @@ class SimFrames:
 class RecordingSession:
     """Ticks a loop; while an episode is open, every 1/rate_hz s of sim time one frame is
     built by `frames` and queued on `recorder`. `on_frame` (optional) sees each queued frame,
-    e.g. for a live plot. `tick_seconds` holds the wall time of every tick, recorder included.
+    e.g. for a live plot. The loop's telemetry covers its ticks; the recorder's own time per
+    frame is in `recorder.stats`.
     """
 
     def __init__(
@@ -132,7 +133,6 @@ class RecordingSession:
         self.recorder = recorder
         self.gate = RateGate(rate_hz)
         self.on_frame = on_frame
-        self.tick_seconds: list[float] = []
 
     @property
     def recording(self) -> bool:
@@ -150,13 +150,11 @@ class RecordingSession:
         self.recorder.discard_episode()
 
     def tick(self) -> Tick:
-        t0 = time.perf_counter()
         tick = self.loop.tick()
         if self.recorder.recording and self.gate.due(tick.time):
             frame = self.frames(tick)
             if self.recorder.add(frame) and self.on_frame is not None:
                 self.on_frame(frame)
-        self.tick_seconds.append(time.perf_counter() - t0)
         return tick
 
 
@@ -354,7 +352,7 @@ def record_sim(
     features = frame_features(len(spec.arm_joints), state_size(model), tuple(cameras),
                               image_size, joint_names=spec.arm_joints)
     env_args = sim_env_args(spec, task, rate_hz, image_size, cameras, first.system.loop.dt)
-    results, ticks, sim_seconds = [], [], 0.0
+    results, ticks, loops, sim_seconds = [], [], [], 0.0
     label = f"record {spec.name} {task or 'demo'}"
     with Recorder(out_dir, first.model_xml, features, env_args, cameras=cameras,
                   on_full=on_full) as recorder:
@@ -377,7 +375,8 @@ def record_sim(
                        if ep.task is not None else True)
             extra = {"task_metrics": ep.task.metrics()} if ep.task is not None else {}
             session.end_episode(success, extra)
-            ticks.extend(session.tick_seconds)
+            ticks.append(ep.system.loop.times.tick_times())
+            loops.append(ep.system.loop.telemetry())
             sim_seconds += ep.system.loop.sim_time
             results.extend(recorder.poll())
             if progress:
@@ -387,7 +386,7 @@ def record_sim(
     if failed:
         raise RuntimeError(f"{len(failed)} episode(s) failed to record:\n{failed[0]}")
     committed = [r for r in results if r.number is not None]
-    tick_s = np.asarray(ticks)
+    tick_s = np.concatenate(ticks)
     stats = recorder.stats
     add_s = np.asarray(stats.add_seconds) if stats.add_seconds else np.zeros(1)
     return {
@@ -401,6 +400,14 @@ def record_sim(
         "wall_seconds": time.perf_counter() - started,
         "tick_us_median": float(np.median(tick_s) * 1e6),
         "tick_us_p99": float(np.percentile(tick_s, 99) * 1e6),
+        "loop": {
+            "ticks": sum(t["ticks"] for t in loops),
+            "deadline_misses": sum(t["deadline_misses"] for t in loops),
+            "worst_lateness_us": max(t["worst_lateness_us"] for t in loops),
+            "late_wakeups": sum(t["late_wakeups"] for t in loops),
+            "ik_no_solution_ticks": sum(t["ik_no_solution_ticks"] for t in loops),
+            "rate_hz": loops[0]["rate_hz"],
+        },
         "record_add_us_median": float(np.median(add_s) * 1e6),
         "record_add_us_p99": float(np.percentile(add_s, 99) * 1e6),
         "render": stats.render,
