@@ -1,18 +1,22 @@
-"""Simulated operators: they act only through the leader, and their strategies do what the
-paper's users did (feel a block's weight, feel a stall, weigh on the balance when numb)."""
+"""Simulated operators: they act only through the leader, see only camera snapshots, and
+their one policy per task does what the paper's users did with the senses it has (feel a
+block's weight, feel a stall, weigh on the balance when numb)."""
 
 from __future__ import annotations
 
 import logging
+import types
 
+import mujoco
 import numpy as np
 import pytest
 
 from acef.feedback.spring import FeedbackConfig
 from acef.operator.strategies import SENSES, behaviour_for
-from acef.sim.builder import TaskOperator, build_sim_teleop
+from acef.sim.builder import DEVICES, TaskOperator, build_sim_teleop
+from acef.sim.cameras import SceneCameras
 from acef.sim.follower import SimFollower
-from acef.sim.tasks import make_task
+from acef.sim.tasks import TaskBase, make_task
 from acef.sim.trial import run_trial
 
 logging.getLogger("acef.teleop").setLevel(logging.ERROR)  # missed deadlines are not at issue
@@ -32,25 +36,63 @@ def _tick_until(system, done, max_seconds: float) -> None:
     raise AssertionError("condition not reached in time")
 
 
-def _reachable_objects(obj, depth: int = 0, seen: set | None = None):
-    """Everything an object's attributes lead to (a few levels), to see what it holds."""
-    seen = set() if seen is None else seen
-    if id(obj) in seen or depth > 4:
-        return
-    seen.add(id(obj))
-    yield obj
-    for value in getattr(obj, "__dict__", {}).values():
-        items = value.values() if isinstance(value, dict) else (
-            value if isinstance(value, list | tuple) else [value])
-        for item in items:
-            yield from _reachable_objects(item, depth + 1, seen)
+def _everything_held_by(root):
+    """Every object `root` can get to: attributes, containers, closures, the frames of its
+    generators (a strategy's locals), bound methods; not modules, classes or a function's
+    globals (those are code, shared by everyone)."""
+    seen, stack = set(), [root]
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen or isinstance(obj, type | types.ModuleType | types.CodeType):
+            continue
+        seen.add(id(obj))
+        yield obj
+        if isinstance(obj, dict):
+            stack += list(obj.keys()) + list(obj.values())
+        elif isinstance(obj, list | tuple | set | frozenset):
+            stack += list(obj)
+        elif isinstance(obj, types.FunctionType):
+            stack += [c.cell_contents for c in obj.__closure__ or ()] + list(obj.__defaults__ or ())
+        elif isinstance(obj, types.MethodType):
+            stack += [obj.__self__, obj.__func__]
+        elif isinstance(obj, types.GeneratorType):
+            if obj.gi_frame is not None:
+                stack += list(obj.gi_frame.f_locals.values())
+            if obj.gi_yieldfrom is not None:
+                stack.append(obj.gi_yieldfrom)
+        elif isinstance(obj, np.ndarray):
+            continue
+        else:
+            stack += list(getattr(obj, "__dict__", {}).values())
+            stack += [getattr(obj, k) for k in getattr(type(obj), "__slots__", ())
+                      if hasattr(obj, k)]
+
+
+SIMULATOR = (mujoco.MjModel, mujoco.MjData, mujoco.MjSpec, TaskBase, SimFollower, SceneCameras)
+
+
+@pytest.mark.parametrize("device", DEVICES)
+def test_the_operator_cannot_reach_the_simulator(device):
+    """Mid-task (generators suspended, views taken), nothing the operator holds leads to a
+    MuJoCo model or data, the task (its hidden masses) or the cameras' source."""
+    feedback = FeedbackConfig(enabled=device == "acef")
+    system = _system("box_stacking", "force" if device == "acef" else "vision", seed=2,
+                     device=device, feedback=feedback)
+    _tick_until(system, lambda: system.operator.label in ("weigh", "read scale"), 40.0)
+    held = list(_everything_held_by(system.operator))
+    assert len(held) > 100  # the walk does go deep: vision, touch, strategy, its locals
+    assert any(isinstance(o, types.GeneratorType) for o in held)
+    reached = [type(o).__name__ for o in held if isinstance(o, SIMULATOR)]
+    assert reached == []
+    # the walk finds the simulator where there is a path to it: from the rig, which has one
+    assert any(isinstance(o, mujoco.MjData) for o in _everything_held_by(system.rig))
 
 
 @pytest.mark.parametrize("strategy", SENSES)
 def test_operator_acts_only_through_the_leader(strategy, monkeypatch):
     """The operator holds no follower, and the follower is stepped once per loop tick only."""
     system = _system("lift", strategy, seed=3)
-    assert not any(isinstance(o, SimFollower) for o in _reachable_objects(system.operator))
+    assert not any(isinstance(o, SimFollower) for o in _everything_held_by(system.operator))
     calls = {"step": 0, "grip": 0}
     step, grip = system.follower.step, system.follower.set_gripper
 
@@ -86,15 +128,18 @@ def test_unknown_strategy_and_task_are_refused():
         behaviour_for(make_task("practice"), "force")
 
 
-def test_vision_hides_the_obstacle_and_sees_nothing_in_the_dark():
-    lit = _system("box_dragging", "vision", seed=1)
-    dark = _system("box_dragging", "force", seed=1, lights_on=False)
-    assert not lit.operator.vision.visible("drag_obstacle")
-    assert lit.operator.vision.visible("drag_block")
-    assert not dark.operator.vision.visible("drag_block")
-    assert dark.operator.vision.tcp() is None
-    remembered = dark.operator.vision.look("drag_block")  # seen before the lights went out
-    true = dark.task.block_position(dark.follower.model, dark.follower.data) - dark.follower.base
+def test_views_hide_the_obstacle_and_show_nothing_in_the_dark():
+    system = _system("box_dragging", "vision", seed=1, lights_on=False)
+    model, vision = system.follower.model, system.operator.vision
+    vision.observe(system.rig.cameras.snapshot())
+    assert vision.sees("drag_block") and not vision.sees("drag_obstacle")
+    assert vision.read_sensor("nothing shown") is None and vision.tcp() is not None
+    true = system.task.block_position(model, system.follower.data) - system.follower.base
+    model.light_active[:] = 0
+    model.vis.headlight.active = 0
+    vision.observe(system.rig.cameras.snapshot())
+    assert not vision.lit and not vision.sees("drag_block") and vision.tcp() is None
+    remembered = vision.look("drag_block")  # seen before the lights went out
     assert np.linalg.norm(remembered.position - true) < 0.03
 
 
@@ -107,9 +152,12 @@ def test_force_strategy_orders_blocks_by_feel_without_the_scale():
     assert system.task.metrics()["scale_uses"] == 0
 
 
-def test_vision_strategy_weighs_on_the_scale():
+def test_without_touch_every_comparison_is_a_weighing():
+    """The same rule numb: nothing is known, so the operator weighs the first pair it must
+    compare (and the task counts it as one use)."""
     system = _system("box_stacking", "vision", feedback=FeedbackConfig(enabled=False), seed=1)
-    _tick_until(system, lambda: system.task.metrics()["scale_uses"] >= 1, 40.0)
+    _tick_until(system, lambda: system.task.metrics()["scale_uses"] >= 1, 60.0)
+    assert "felt_weights_N" not in system.operator.notes  # it did not try to feel anything
 
 
 def test_force_strategy_stops_dragging_before_the_line_in_the_dark():
@@ -117,7 +165,8 @@ def test_force_strategy_stops_dragging_before_the_line_in_the_dark():
     result = run_trial(system, 25.0)
     assert result["success"], result
     assert -0.05 <= result["stop_distance_m"] <= 0.002
-    assert result["released"]
+    assert result["released"] and result["dark_since_s"] is not None
+    assert result["operator"]["stopped_by"] == "touch"
 
 
 def test_trials_are_reproducible():
@@ -128,22 +177,3 @@ def test_trials_are_reproducible():
         return result
 
     assert once() == once()
-
-
-def test_mopping_feedback_presses_lighter_but_its_touchdown_peaks():
-    """What the simulation shows on a seeded instance, against the paper's direction in part.
-
-    With the cue the operator keeps a lighter, regulated pressure (lower mean normal force, as
-    in the paper), but its touchdown overshoot — felt only after contact, plus a reaction
-    time — sets the maximum, so its max/avg ratio comes out *higher* than the sight-only
-    operator's, who presses deeper on average. The paper reports a lower ratio with ACE-F.
-    """
-    def mop(strategy: str, feedback: bool) -> dict:
-        system = _system("table_mopping", strategy, feedback=FeedbackConfig(enabled=feedback),
-                         seed=0)
-        return run_trial(system, 30.0, stop_on_success=False)
-
-    felt, seen = mop("force", True), mop("vision", False)
-    assert felt["success"] and seen["success"]
-    assert felt["force"]["mean_N"] < seen["force"]["mean_N"]
-    assert felt["force"]["max_over_mean"] > seen["force"]["max_over_mean"]

@@ -18,6 +18,8 @@ from acef.sim.tasks.script import Driver, box_yaw
 
 TOP = 0.8  # table top (world z)
 PRESS = TOP + 0.004  # Panda TCP height that presses the closed fingertips ~5 mm into the table
+WIPE_TOP = 0.9  # robosuite's wipe table is higher
+WIPE_PRESS = WIPE_TOP + 0.004
 
 
 class Setup:
@@ -27,9 +29,9 @@ class Setup:
         spec = get_spec(robot)
         self.task = make_task(name, **kwargs)
         rng = np.random.default_rng(seed)
-        scene = build_scene(spec)
+        scene = build_scene(spec, self.task.layout)
         self.task.build(scene, rng)
-        self.follower = SimFollower(spec, scene=scene)
+        self.follower = SimFollower(spec, self.task.layout, scene=scene)
         self.task.reset(self.model, self.data, rng)
         self.drive = Driver(self.follower, self.task)
 
@@ -207,7 +209,9 @@ def test_stack_solution_and_holding_on_fails():
 
 def test_wipe_solution_and_half_a_wipe():
     setup = Setup("wipe", seed=3)
-    path = np.c_[setup.task.markers, np.full(len(setup.task.markers), PRESS)]
+    assert setup.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC  # robosuite's contacts
+    assert setup.model.opt.impratio == 20.0
+    path = np.c_[setup.task.markers, np.full(len(setup.task.markers), WIPE_PRESS)]
     half = len(path) // 2
     setup.press_along(path[:half], speed=0.1)
     assert 0.3 < setup.task.wiped_fraction < 0.8
@@ -217,14 +221,50 @@ def test_wipe_solution_and_half_a_wipe():
     assert setup.success()
     hidden = setup.model.geom_rgba[[setup.model.geom(f"marker{i}").id for i in range(100)], 3]
     assert np.all(hidden == 0.0)
+    assert setup.task.metrics()["failure"] is None
 
 
 def test_wipe_hovering_wipes_nothing():
     setup = Setup("wipe", seed=3)
-    path = np.c_[setup.task.markers, np.full(len(setup.task.markers), TOP + 0.02)]
+    path = np.c_[setup.task.markers, np.full(len(setup.task.markers), WIPE_TOP + 0.02)]
     setup.press_along(path[::4], speed=0.2)
     assert setup.task.wiped_fraction == 0.0
     assert not setup.success()
+
+
+def test_wipe_ends_when_a_joint_nears_its_limit_and_wipes_nothing_then():
+    """robosuite's termination: turning the wrist to within 0.1 rad of joint 7's limit ends
+    the episode, and the markers pressed on from then on stay."""
+    setup = Setup("wipe", seed=3)
+    start = np.r_[setup.task.markers[0], WIPE_TOP + 0.05]
+    setup.drive.move(start, yaw=0.0, speed=0.3)
+    assert setup.task.failure is None
+    limit = setup.model.jnt_range[setup.model.joint("robot/joint7").id, 1]
+    yaw = 0.0
+    while setup.follower.q[6] < limit - 0.1 and yaw > -4.0:
+        assert setup.task.failure is None, setup.follower.q[6]  # not yet near the limit
+        yaw -= 0.05  # the tool turns clockwise seen from above: joint 7 turns positive
+        setup.drive.move(start, yaw=yaw, speed=0.3, settle=0.05)
+    assert setup.follower.q[6] >= limit - 0.1
+    assert setup.task.failure == "joint limit (joint7)"
+    path = np.c_[setup.task.markers, np.full(len(setup.task.markers), WIPE_PRESS)]
+    setup.drive.move(path[0], speed=0.03, settle=0.1)
+    setup.drive.path(path[1:20], speed=0.1)
+    assert setup.task.wiped_fraction == 0.0
+    assert not setup.success() and setup.task.metrics()["failure"] == "joint limit (joint7)"
+
+
+def test_wipe_counts_excess_force_time_in_seconds():
+    """Time above the excess force is simulated seconds, though the task updates at 100 Hz
+    (the old count added one physics step per update: a tenth of the time)."""
+    setup = Setup("wipe", seed=3, excess_force=0.5)  # any firm press counts as excess here
+    start = np.r_[setup.task.markers[0], WIPE_TOP + 0.03]
+    setup.drive.grip(1.0, 0.1)
+    setup.drive.move(start, speed=0.5)
+    setup.drive.move(start - [0, 0, 0.03], speed=0.03, settle=0.2)  # pressing from here on
+    before = setup.task.metrics()["excess_force_s"]
+    setup.drive.hold(1.0)
+    assert setup.task.metrics()["excess_force_s"] - before == pytest.approx(1.0, abs=0.05)
 
 
 # --- box stacking ----------------------------------------------------------------------------
@@ -239,7 +279,7 @@ def _stack(setup: Setup, order: list[str]) -> None:
     setup.drive.move(TOWER + [0, 0, 0.3], speed=0.5, settle=0.3)
 
 
-def test_box_stacking_solution_with_one_weighing():
+def test_box_stacking_solution_with_the_balance_tried():
     setup = Setup("box_stacking", seed=1)
     task, order = setup.task, setup.task.order()
     setup.pick(order[0])
@@ -249,8 +289,31 @@ def test_box_stacking_solution_with_one_weighing():
     _stack(setup, order)
     metrics = task.metrics()
     assert setup.success() and metrics["success"]
-    assert metrics["scale_uses"] == 1
+    assert metrics["scale_placements"] == 1
+    assert metrics["scale_uses"] == 0  # one block alone weighs nothing against anything
     assert metrics["topples"] == 0
+
+
+def test_a_scale_use_is_one_weighing_of_a_pair():
+    setup = Setup("box_stacking", seed=1)
+    task, order = setup.task, setup.task.order()
+
+    def onto(pan: int, block: str) -> None:
+        setup.pick(block)
+        setup.place(task.scale.pan_centre(setup.model, setup.data, pan) + [0, 0, 0.025])
+        setup.drive.hold(0.8)
+
+    onto(0, order[0])
+    onto(1, order[1])
+    assert task.scale.tilt(setup.data) < 0.0  # the heavier, near, stays down
+    assert task.metrics()["scale_uses"] == 1
+    setup.pick(order[0])  # off the near pan: a pan is empty, nothing is weighed
+    setup.place(TOWER)
+    assert task.metrics()["scale_uses"] == 1
+    onto(0, order[2])
+    assert task.scale.tilt(setup.data) > 0.0  # now the far one is the heavier
+    metrics = task.metrics()
+    assert metrics["scale_uses"] == 2 and metrics["scale_placements"] == 3
 
 
 def test_box_stacking_wrong_order_fails():
@@ -310,7 +373,7 @@ def test_box_dragging_pulling_over_the_obstacle_fails():
     assert not setup.success() and not metrics["success"]
 
 
-def test_box_dragging_obstacle_is_hidden_and_lights_switch_off():
+def test_box_dragging_obstacle_is_hidden_and_lights_go_off_for_the_latter_half():
     lit = Setup("box_dragging", seed=4)
     dark = Setup("box_dragging", seed=4, lights_on=False)
     geom = lit.model.geom("drag_obstacle").id
@@ -318,8 +381,12 @@ def test_box_dragging_obstacle_is_hidden_and_lights_switch_off():
     assert lit.model.geom_contype[geom] & 1  # but physical
     assert not lit.task.obstacle_visible() and not dark.task.obstacle_visible()
     assert Setup("box_dragging", show_line=True).task.obstacle_visible()
-    assert np.all(lit.model.light_active == 1)
+    assert np.all(dark.model.light_active == 1)  # lit while the block is on the near half
+    for setup in (lit, dark):
+        _drag(setup, overshoot=0.0)
+    assert np.all(lit.model.light_active == 1) and lit.task.metrics()["dark_since_s"] is None
     assert np.all(dark.model.light_active == 0) and dark.model.vis.headlight.active == 0
+    assert 0.0 < dark.task.metrics()["dark_since_s"] < dark.task.metrics()["time_s"]
 
 
 # --- table mopping and practice --------------------------------------------------------------
@@ -342,6 +409,22 @@ def test_table_mopping_back_and_forth(direction):
     assert 1.0 < force["mean_N"] < 60.0 and force["max_over_mean"] >= 1.0
 
 
+def test_table_mopping_reports_the_force_without_the_touchdown():
+    """A hard landing then a gentle stroke: the landing's peak is the maximum of all pressing
+    samples but not of those after the touchdown (its first 0.5 s)."""
+    setup = Setup("table_mopping")
+    a, b = _line(setup.task.line)
+    setup.drive.grip(1.0, 0.1)
+    setup.drive.move(a + [0, 0, 0.03], speed=0.5, settle=0.1)
+    setup.drive.move(a - [0, 0, 0.01], speed=0.3, settle=0.05)  # slams into the table
+    setup.drive.move(a, speed=0.05, settle=0.4)
+    setup.drive.path(np.array([b]), speed=0.15)
+    metrics = setup.task.metrics()
+    full, after = metrics["force"], metrics["force_after_touchdown"]
+    assert full["max_N"] > 1.5 * after["max_N"]
+    assert after["n"] < full["n"] and after["max_over_mean"] < full["max_over_mean"]
+
+
 @pytest.mark.parametrize("direction", ["left_right", "forward_backward"])
 def test_table_mopping_lifting_off_fails(direction):
     setup = Setup("table_mopping", direction=direction)
@@ -354,17 +437,28 @@ def test_table_mopping_lifting_off_fails(direction):
     assert not setup.success() and not metrics["success"]
 
 
-def test_practice_weigh_then_mop_and_mop_only():
+def test_practice_has_every_tasks_elements_and_succeeds_when_all_are_tried():
     setup = Setup("practice", seed=5)
     task = setup.task
     setup.press_along(_line(task.line, TOP - 0.004))  # the arm is softer out there: press deeper
-    assert task.line.coverage >= 0.95 and not setup.success()  # the scale was not tried
+    assert task.line.coverage >= 0.95 and not setup.success()  # the rest was not tried
     setup.drive.move(setup.drive.target + [0, 0, 0.1], speed=0.3)
     setup.drive.grip(0.0, 0.2)
     setup.pick("practice_block")
     setup.place(task.scale.pan_centre(setup.model, setup.data, 1) + [0, 0, 0.025])
     setup.drive.hold(0.3)
-    assert task.metrics()["scale_uses"] == 1
+    assert task.metrics()["scale_placements"] == 1 and not setup.success()  # not dragged yet
+    ridge = setup.model.geom("practice_ridge").id
+    assert setup.model.geom_group[ridge] >= 3 and setup.model.geom_rgba[ridge, 3] == 0.0
+    block = setup.pos("practice_drag_block")
+    handle = block + [0, 0, task.drag_half[2] + task.handle_half[2] + 0.005]
+    setup.drive.move(handle + [0, 0, 0.1], yaw=0.0, speed=0.5)
+    setup.drive.move(handle, speed=0.15)
+    setup.drive.grip(1.0, 0.3)
+    setup.drive.move(handle + [0, -0.1, 0], speed=0.1, settle=0.3)
+    setup.drive.grip(0.0, 0.3)
+    setup.drive.move(setup.drive.target + [0, 0, 0.1], speed=0.3, settle=0.2)
+    assert task.metrics()["dragged_m"] >= 0.05
     assert setup.success() and task.metrics()["success"]
 
 

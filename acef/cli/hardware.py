@@ -15,6 +15,11 @@ def register(verbs: argparse._SubParsersAction) -> None:
     calibrate.add_argument("--port", required=True, help="serial port of the leader")
     calibrate.add_argument("--baud", type=int, default=DEFAULT_BAUD)
     calibrate.add_argument("--out", help="calibration file (default: ~/.config/acef/…)")
+    calibrate.add_argument("--leader-type", choices=["acef", "joint-copy"], default="acef",
+                           help="joint-copy: a replica of --robot, one motor per joint (IDs "
+                                "1..n), calibrated in the robot's home pose")
+    calibrate.add_argument("--robot", default="panda",
+                           help="joint-copy: the robot the leader replicates")
     calibrate.set_defaults(run=_calibrate)
 
     doctor = verbs.add_parser("doctor", help="what is connected, rates, latency, rendering")
@@ -29,10 +34,32 @@ def _calibrate(args: argparse.Namespace) -> int:
     from acef.devices.calibration import calibrate_leader
     from acef.devices.dynamixel import DynamixelBus
 
+    if args.leader_type == "joint-copy":
+        return _calibrate_replica(args)
     # a one-off guided routine, not a real-time loop: a slow USB adapter only slows it down
     with DynamixelBus(args.port, (1, 2, 3), baud=args.baud, latency_policy="warn") as bus:
         calibration = calibrate_leader(bus, prompt=input, out=args.out)
     print(f"saved the calibration of motors {list(calibration.ids)}")
+    return 0
+
+
+def _calibrate_replica(args: argparse.Namespace) -> int:
+    from acef.devices.calibration import calibrate_leader
+    from acef.devices.dynamixel import DynamixelBus
+    from acef.devices.replica_hw import replica_calibration_path
+    from acef.leader.replica import ReplicaChain
+    from acef.robots.registry import get_spec
+
+    spec = get_spec(args.robot)
+    motions = [f"the way joint {j + 1} of the {spec.name} turns positive"
+               for j in range(spec.dof)]
+    with DynamixelBus(args.port, tuple(range(1, spec.dof + 1)), baud=args.baud,
+                      latency_policy="warn") as bus:
+        calibration = calibrate_leader(
+            bus, prompt=input, out=args.out or replica_calibration_path(spec.name),
+            spec=ReplicaChain.of(spec), pose=spec.home, motions=motions,
+            pose_description=f"the {spec.name}'s home pose, {spec.home.round(2).tolist()} rad")
+    print(f"saved the calibration of the {spec.name} replica, motors {list(calibration.ids)}")
     return 0
 
 

@@ -18,8 +18,8 @@ def add_robot(parser: argparse.ArgumentParser, default: str | None = "panda") ->
                         help="robot name (see `acef robots`) or the path of a spec file")
 
 
-def add_feedback(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--feedback", choices=["on", "off"], default="on",
+def add_feedback(parser: argparse.ArgumentParser, default: str | None = "on") -> None:
+    parser.add_argument("--feedback", choices=["on", "off"], default=default,
                         help="the force cue (off: the paper's 'regular' condition)")
     parser.add_argument("--velocity-term", choices=list(VELOCITY_TERMS),
                         default=DEFAULT_FEEDBACK.velocity_term,

@@ -6,6 +6,8 @@ import argparse
 
 from acef.cli.options import add_feedback, add_imu_kind, add_robot, add_slow_usb, feedback_config
 
+LEADER_TYPES = {"acef": "acef", "joint-copy": "joint_copy"}  # CLI name → library device
+
 
 def register(verbs: argparse._SubParsersAction) -> None:
     from acef.sim.session import HARDWARE_RATE_HZ
@@ -13,6 +15,10 @@ def register(verbs: argparse._SubParsersAction) -> None:
     teleop = verbs.add_parser("teleop", help="the closed loop on real or simulated parts")
     add_robot(teleop)
     teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
+    teleop.add_argument("--leader-type", choices=list(LEADER_TYPES), default="acef",
+                        help="acef: the 3-DoF leader with IK and the force cue; joint-copy: a "
+                             "GELLO-style replica of the robot, one Dynamixel per joint, read "
+                             "only (no IMU, no cue)")
     teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
     add_imu_kind(teleop)
     teleop.add_argument("--calibration", help="leader calibration file (default: ~/.config)")
@@ -24,7 +30,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
     teleop.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     teleop.add_argument("--rate", type=float, default=HARDWARE_RATE_HZ,
                         help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
-    add_feedback(teleop)
+    add_feedback(teleop, default=None)  # on with ACE-F; a joint-copy leader has no cue
     add_slow_usb(teleop)
     teleop.set_defaults(run=_teleop)
 
@@ -38,11 +44,15 @@ def _teleop(args: argparse.Namespace) -> int:
 
     if args.leader == "sim" and args.trigger_id is not None:
         raise InputError("--trigger-id needs a real leader (--leader PORT)")
+    leader_type = LEADER_TYPES[args.leader_type]
+    if args.feedback is None:
+        args.feedback = "on" if leader_type == "acef" else "off"
     try:
         result = run_teleop(
             args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
             args.calibration, feedback_config(args), trigger_id=args.trigger_id,
             trigger_calibration=args.trigger_calibration, accept_slow_usb=args.accept_slow_usb,
+            leader_type=leader_type,
         )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)

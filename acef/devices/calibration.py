@@ -274,6 +274,8 @@ def calibrate_leader(
     spec: LeaderSpec | None = None,
     pose: Sequence[float] | None = None,
     min_move: float = MIN_MOVE_RAD,
+    motions: Sequence[str] = POSITIVE_MOTION,
+    pose_description: str = POSE_DESCRIPTION,
 ) -> LeaderCalibration:
     """Guide the operator through calibration on a connected ``bus`` and save the file.
 
@@ -283,7 +285,8 @@ def calibrate_leader(
     larger one on another joint, is refused and asked again (``MOVE_ATTEMPTS`` times).
     ``prompt`` is called with each instruction and must return when the operator is ready
     (``input`` at a terminal). Returns the calibration, already written to ``out`` (default
-    `default_calibration_path()`).
+    `default_calibration_path()`). ``motions`` and ``pose_description`` word the prompts for
+    another arm (a joint-copy replica: its spec is a `ReplicaChain`).
     """
     spec = spec if spec is not None else load_leader_spec()
     n = len(bus.ids)
@@ -292,12 +295,12 @@ def calibrate_leader(
     models = _models(bus)
     bus.torque_off()
     where = "the home pose" if pose is None else f"the calibration pose q = {pose_q.tolist()}"
-    prompt(f"Step 1/2: put the leader arm in {where} ({POSE_DESCRIPTION}) "
+    prompt(f"Step 1/2: put the leader arm in {where} ({pose_description}) "
            "and hold it still, then press Enter")
     home = read_positions(bus)
     directions = []
     for j in range(n):
-        motion = POSITIVE_MOTION[j] if j < len(POSITIVE_MOTION) else "move it"
+        motion = motions[j] if j < len(motions) else "move it"
         message = (f"Step 2/2, joint {j} (motor {bus.ids[j]}): move it in its positive "
                    f"direction by at least {math.degrees(min_move):.0f}° ({motion}), "
                    "then press Enter")

@@ -6,9 +6,13 @@ from __future__ import annotations
 import shlex
 
 
-def calibrate_command(port: str | None = None) -> str:
-    """The command line that creates a leader calibration."""
-    return f"acef calibrate leader --port {shlex.quote(port or 'PORT')}"
+def calibrate_command(port: str | None = None, robot: str | None = None) -> str:
+    """The command line that creates a leader calibration (with `robot`: a joint-copy
+    leader's, a replica of that robot)."""
+    command = f"acef calibrate leader --port {shlex.quote(port or 'PORT')}"
+    if robot is not None:
+        command += f" --leader-type joint-copy --robot {shlex.quote(robot)}"
+    return command
 
 
 def doctor_command(leader: str | None = None, imu: str | None = None,

@@ -1,25 +1,22 @@
-"""What a simulated operator perceives: the scene through the cameras, the force on the handle.
+"""What a simulated operator perceives: camera views as snapshots, the force on the handle.
 
-Vision is the simulation's ground truth degraded as a person watching a camera feed would see
-it: a per-object misjudgement drawn once (depth from a monocular view is the worst), a little
-jitter per look, and nothing the cameras cannot render (hidden geom groups, transparent geoms)
-or anything at all with the lights off, when only what was seen before remains. Touch is the
-force felt at the handle, low-pass filtered as a hand feels it, judged with a Weber fraction.
+The operator never holds the simulator. What the cameras show reaches it as a `View`, a
+snapshot of plain values taken by the simulation (`acef.sim.cameras`) when the operator is
+about to decide: the poses of the bodies and geoms the cameras draw, the read-outs shown in the
+scene, the tool, and whether the lights are on. `Vision` degrades a view as a person watching a
+camera feed would: a per-object misjudgement drawn once (depth from a monocular view is the
+worst) and a little jitter per look; in the dark only what was seen before remains. Touch is
+the force felt at the handle, low-pass filtered as a hand feels it, judged with a Weber
+fraction.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from acef.retarget.workspace import WorkspaceMap
-from acef.robots.model import TCP_SITE
-from acef.robots.scene import ROBOT_PREFIX
-
-RENDERED_GROUPS = 3  # MuJoCo's viewer and offscreen cameras draw geom groups 0-2 by default
+TOOL = "robot tool"  # the name a person's misjudgement of the tool is kept under
 
 
 @dataclass(frozen=True)
@@ -40,101 +37,100 @@ class Sighting:
     yaw: float
 
 
-def _yaw(quat_wxyz: np.ndarray) -> float:
-    return float(Rotation.from_quat(np.roll(quat_wxyz, -1)).as_euler("zyx")[0])
+@dataclass(frozen=True)
+class View:
+    """One snapshot of what the cameras show, in the robot's base frame (true values).
+
+    `bodies`: name → (position, yaw) of each body with a drawn, opaque geom; `geoms`: name →
+    (position, owner body) of each named drawn geom; `readouts`: displayed values (e.g. a
+    balance's tilt); `tool`: the robot's tool centre. All empty (and `tool` None) in the dark.
+    """
+
+    time: float
+    lit: bool
+    bodies: dict[str, tuple[np.ndarray, float]] = field(default_factory=dict)
+    geoms: dict[str, tuple[np.ndarray, str]] = field(default_factory=dict)
+    readouts: dict[str, float] = field(default_factory=dict)
+    tool: np.ndarray | None = None
 
 
 class Vision:
-    """Noisy poses of what the cameras show; `base` turns world into robot base coordinates.
+    """A person's noisy reading of the latest `View`; `base` is where the robot stands (world),
+    which a person knows, so the task's public layout (world numbers) maps to what they see.
 
-    With `lit` false the cameras show nothing: `look` returns the glimpse taken when the
-    vision was built (the scene as last seen before the lights went out), or None.
+    `look` gives the last sighting of a body when it is not in view (moved since, perhaps);
+    `sees` says whether it is in view now.
     """
 
-    def __init__(
-        self,
-        model: mujoco.MjModel,
-        data: mujoco.MjData,
-        base: np.ndarray,
-        rng: np.random.Generator,
-        noise: VisionNoise | None = None,
-        lit: bool = True,
-    ):
-        self._model, self._data = model, data
-        self.base = np.asarray(base, dtype=float)
+    def __init__(self, base: np.ndarray, rng: np.random.Generator,
+                 noise: VisionNoise | None = None):
+        self.base = np.asarray(base, dtype=float).copy()
         self.rng = rng
         self.noise = noise or VisionNoise()
         self._bias: dict[str, tuple[np.ndarray, float]] = {}
-        self.lit = True
-        self._glimpse: dict[str, Sighting] = {}
-        for body in range(1, model.nbody):
-            name = model.body(body).name
-            if self.visible(name):
-                self._glimpse[name] = self._see(name)
-        self.lit = lit
+        self.view = View(0.0, lit=False)
+        self._last_seen: dict[str, tuple[np.ndarray, float]] = {}
 
-    def visible(self, body: str) -> bool:
-        """Lit, and some geom of the body is drawn by the cameras (opaque, rendered group)."""
-        m = self._model
-        geoms = np.flatnonzero(m.geom_bodyid == m.body(body).id)
-        return self.lit and bool(np.any(
-            (m.geom_rgba[geoms, 3] > 0) & (m.geom_group[geoms] < RENDERED_GROUPS)
-        ))
+    def observe(self, view: View) -> None:
+        """A new snapshot from the cameras; lit bodies are remembered as last seen."""
+        self.view = view
+        if view.lit:
+            self._last_seen.update(view.bodies)
 
-    def _bias_of(self, body: str) -> tuple[np.ndarray, float]:
-        """The person's persistent misjudgement of `body` (any name: a body or a feature)."""
-        if body not in self._bias:
+    @property
+    def lit(self) -> bool:
+        return self.view.lit
+
+    def sees(self, body: str) -> bool:
+        return body in self.view.bodies
+
+    def _bias_of(self, name: str) -> tuple[np.ndarray, float]:
+        """The person's persistent misjudgement of `name` (a body or a feature)."""
+        if name not in self._bias:
             n = self.noise
             offset = self.rng.normal(0.0, [n.lateral, n.lateral, n.depth])
-            self._bias[body] = (offset, float(self.rng.normal(0.0, n.yaw)))
-        return self._bias[body]
+            self._bias[name] = (offset, float(self.rng.normal(0.0, n.yaw)))
+        return self._bias[name]
 
-    def _see(self, body: str) -> Sighting:
-        m, d = self._model, self._data
-        bid = m.body(body).id
-        offset, yaw_error = self._bias_of(body)
+    def _perceive(self, name: str, position: np.ndarray, yaw: float) -> Sighting:
+        offset, yaw_error = self._bias_of(name)
         jitter = self.rng.normal(0.0, self.noise.jitter, 3)
-        position = d.xpos[bid] - self.base + offset + jitter
-        return Sighting(position, _yaw(d.xquat[bid]) + yaw_error)
+        return Sighting(position + offset + jitter, yaw + yaw_error)
 
     def look(self, body: str) -> Sighting | None:
         """Where `body` seems to be now, or where it was last seen, or None."""
-        if self.visible(body):
-            return self._see(body)
-        return self._glimpse.get(body)
+        pose = self.view.bodies.get(body) or self._last_seen.get(body)
+        return None if pose is None else self._perceive(body, *pose)
 
     def point(self, world_point: np.ndarray, body: str) -> np.ndarray:
-        """A feature on `body` (e.g. a painted line's end) as seen: with that body's bias."""
+        """A known feature on `body` (e.g. a painted line's end, from the task's brief) as
+        seen: in the robot's base frame with that body's misjudgement."""
         offset, _ = self._bias_of(body)
         return np.asarray(world_point, dtype=float) - self.base + offset
 
     def tcp(self) -> np.ndarray | None:
-        """Where the robot's tool seems to be (the gripper is in view of both cameras)."""
-        if not self.lit:
+        """Where the robot's tool seems to be (in view of both cameras), None in the dark."""
+        if self.view.tool is None:
             return None
-        site = self._model.site(ROBOT_PREFIX + TCP_SITE).id
-        jitter = self.rng.normal(0.0, self.noise.jitter, 3)
-        return self.point(self._data.site_xpos[site], "robot tool") + jitter
+        offset, _ = self._bias_of(TOOL)
+        return self.view.tool + offset + self.rng.normal(0.0, self.noise.jitter, 3)
 
     def geom_position(self, geom: str) -> np.ndarray | None:
-        """A visible geom's position (robot base frame) with the owner body's misjudgement."""
-        m = self._model
-        gid = m.geom(geom).id
-        if not (self.lit and m.geom_rgba[gid, 3] > 0 and m.geom_group[gid] < RENDERED_GROUPS):
+        """A drawn geom's position with its owner body's misjudgement, None if not in view."""
+        seen = self.view.geoms.get(geom)
+        if seen is None:
             return None
-        return self.point(self._data.geom_xpos[gid], m.body(int(m.geom_bodyid[gid])).name)
+        position, body = seen
+        return position + self._bias_of(body)[0]
 
     def surface_height(self, world_z: float, name: str = "table") -> float:
-        """The seen height (robot base frame) of a still surface at `world_z` (remembered
-        when the lights are off: it does not move)."""
+        """The seen height (robot base frame) of a still surface at `world_z` (known from the
+        task's brief; remembered in the dark: it does not move)."""
         return float(self.point(np.array([0.0, 0.0, world_z]), name)[2])
 
     def read_sensor(self, name: str) -> float | None:
-        """A digital read-out shown in the scene (e.g. the balance's tilt), if it can be seen."""
-        if not self.lit:
-            return None
-        sensor = self._model.sensor(name)
-        return float(self._data.sensordata[sensor.adr[0]])
+        """A read-out shown in the scene (e.g. the balance's tilt), if it can be seen now."""
+        return self.view.readouts.get(name)
 
 
 class Touch:
@@ -142,16 +138,12 @@ class Touch:
 
     `felt` is the low-pass filtered force (time constant `tau` s); `judge` gives a perceived
     magnitude of a held force with multiplicative Weber noise, as when comparing weights.
+    `weber` is also the person's own sense of that uncertainty.
     """
 
-    def __init__(
-        self,
-        workspace: WorkspaceMap,
-        rng: np.random.Generator,
-        tau: float = 0.03,
-        weber: float = 0.08,
-    ):
-        self.workspace = workspace
+    def __init__(self, to_robot: np.ndarray, rng: np.random.Generator, tau: float = 0.03,
+                 weber: float = 0.08):
+        self.to_robot = np.asarray(to_robot, dtype=float).reshape(3, 3)  # leader → robot axes
         self.rng = rng
         self.tau = tau
         self.weber = weber
@@ -159,7 +151,7 @@ class Touch:
 
     def sense(self, felt_force_leader: np.ndarray, dt: float) -> None:
         """One physics step of the hand's sensation (leader-frame felt force in)."""
-        force = self.workspace.direction_to_robot(felt_force_leader)
+        force = self.to_robot @ felt_force_leader
         self.felt += (force - self.felt) * min(1.0, dt / self.tau)
 
     def judge(self, magnitude: float) -> float:

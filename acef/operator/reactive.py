@@ -1,11 +1,18 @@
 """A reactive simulated operator: a behaviour decides, a hand on the leader's handle acts.
 
 The behaviour is a generator (a task's state machine) advanced every `decision_period` s of
-simulated time; it sees the scene through `Vision` and the handle through `Touch`, and acts
-only as a person at the leader can: it moves the hand target (minimum-jerk reaches aimed at
-robot-frame goals through the inverse workspace map, as a scripted operator's), turns the
-wrist (read by the IMU) and squeezes the trigger. The hand holds the handle through its grip
-impedance, so what the leader renders both moves the handle and is felt.
+simulated time; it sees the scene through `Vision` (camera snapshots handed over by the
+simulation just before each decision: `view_due`, `observe`) and the handle through `Touch`,
+and acts only as a person at the leader can: it moves the hand target (minimum-jerk reaches
+aimed at robot-frame goals through the inverse workspace map, as a scripted operator's),
+turns the wrist (read by the IMU on ACE-F; on a joint-copy leader the hand turns the handle)
+and squeezes the trigger. The hand holds the handle through its grip impedance, so what the
+leader renders both moves the handle and is felt.
+
+The operator knows the device it holds only as a person does: where its hand must go for a
+robot-frame goal (the workspace map), whether the device can get there (`reach`), and, on
+ACE-F, a clutch to reposition the hand on the small leader. A joint-copy leader has no clutch
+and reaches wherever the robot does.
 """
 
 from __future__ import annotations
@@ -16,13 +23,26 @@ import numpy as np
 
 from acef.leader.arm import LeaderArm
 from acef.operator.hand import Hand
-from acef.operator.perception import Touch, Vision
+from acef.operator.perception import Touch, View, Vision
 from acef.operator.script import min_jerk
 from acef.retarget.workspace import Clutch, WorkspaceMap
 
 REACH_TOLERANCE = 0.002  # leader tip error (m) above which a point is out of the arm's reach
 
 Behaviour = Callable[["ReactiveOperator"], Iterator[None]]
+Reach = Callable[[np.ndarray], bool]  # whether the device can put its handle at a leader point
+
+
+def arm_reach(arm: LeaderArm) -> Reach:
+    """The ACE-F leader's reach: its tip gets to the point within `REACH_TOLERANCE`."""
+    def reach(tip: np.ndarray) -> bool:
+        return float(np.linalg.norm(arm.fk(arm.pose_for_tip(tip)) - tip)) < REACH_TOLERANCE
+    return reach
+
+
+def anywhere(tip: np.ndarray) -> bool:
+    """A joint-copy leader's reach: the robot's own (scaled), so no clutching."""
+    return True
 
 
 class _Move:
@@ -56,17 +76,19 @@ class ReactiveOperator:
     def __init__(
         self,
         hand: Hand,
-        arm: LeaderArm,
-        clutch: Clutch,
+        workspace: WorkspaceMap,
+        reach: Reach,
         start_tip: np.ndarray,
         vision: Vision,
         touch: Touch,
         behaviour: Behaviour,
         rng: np.random.Generator,
+        clutch: Clutch | None = None,
         decision_period: float = 0.01,
     ):
         self.hand = hand
-        self.arm = arm
+        self.workspace = workspace
+        self.reach_of = reach
         self.clutch = clutch
         self.home_tip = np.asarray(start_tip, dtype=float).copy()
         self.tip = self.home_tip.copy()
@@ -87,6 +109,14 @@ class ReactiveOperator:
         self._plan = behaviour(self)
 
     # --- what the rig calls -------------------------------------------------------------------
+
+    def view_due(self, dt: float) -> bool:
+        """Whether the next physics step of `dt` brings a decision (so a fresh view is due)."""
+        return not self.done and self.time + dt >= self._next_decision
+
+    def observe(self, view: View) -> None:
+        """What the cameras show now, handed over by the simulation."""
+        self.vision.observe(view)
 
     def force(self, tip: np.ndarray, tip_velocity: np.ndarray, dt: float) -> np.ndarray:
         """One physics step: feel, decide when due, move the hand; the force on the handle."""
@@ -115,10 +145,6 @@ class ReactiveOperator:
         return np.array([np.cos(self.yaw / 2), 0.0, 0.0, np.sin(self.yaw / 2)])
 
     # --- what behaviours use ------------------------------------------------------------------
-
-    @property
-    def workspace(self) -> WorkspaceMap:
-        return self.clutch.workspace
 
     def to_leader(self, robot_point: np.ndarray) -> np.ndarray:
         """Where the hand must go for the robot target to be `robot_point` (inverse map)."""
@@ -154,13 +180,13 @@ class ReactiveOperator:
 
     def reachable(self, robot_point: np.ndarray) -> bool:
         """Whether the leader's tip can get to where `robot_point` maps (the arm's reach)."""
-        tip = self.to_leader(robot_point)
-        q = self.arm.pose_for_tip(tip)
-        return float(np.linalg.norm(self.arm.fk(q) - tip)) < REACH_TOLERANCE
+        return self.reach_of(self.to_leader(robot_point))
 
     def reposition(self, goal: np.ndarray, speed: float) -> Iterator[None]:
         """Clutch: the robot holds while the hand moves back, so that the way to `goal` is
         centred on the leader's home, then re-engage (as a person on a small leader does)."""
+        if self.clutch is None:
+            raise RuntimeError("this device has no clutch: it should reach every goal")
         self.label = "clutch"
         needed = self.workspace.vector_to_leader(goal - self.aim())
         self.clutch.disengage(self.tip)

@@ -7,7 +7,14 @@ all exercise the real data path without a person or a robot.
 
 The operator is either a `ScriptedPlan` (a fixed path in the robot frame, as in the demo and
 the ablation) or a `TaskOperator` (the task's strategy, with or without the sense of touch).
-Either way it reaches the follower only through the leader's handle, the IMU and the trigger.
+Either way it reaches the follower only through the leader's handle, the IMU and the trigger,
+and sees the scene only through camera snapshots (`SceneCameras`), never the simulator.
+
+`device` picks the leader: "acef" (the 3-DoF leader, IK, the force cue: `TeleopLoop`) or
+"joint_copy" (a GELLO-style scaled replica of the robot, passive, its joints copied to the
+follower: `JointCopyLoop`). The hand follows the same robot-frame intentions on either, since
+the replica's scale is ACE-F's workspace scale inverted, so a comparison sees the device, not
+the plan.
 """
 
 from __future__ import annotations
@@ -21,11 +28,12 @@ import numpy as np
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.ik.solver import AugmentedIK
+from acef.leader.replica import ReplicaSpec, SimulatedReplica
 from acef.leader.sim import SimulatedLeader
 from acef.operator.hand import Hand, HandImpedance
 from acef.operator.imu import SimulatedImu
 from acef.operator.perception import Touch, Vision, VisionNoise
-from acef.operator.reactive import ReactiveOperator
+from acef.operator.reactive import ReactiveOperator, anywhere, arm_reach
 from acef.operator.script import HandScript, ReactivePause, Segment
 from acef.operator.scripted import ScriptedOperator
 from acef.operator.strategies import SENSES, behaviour_for
@@ -33,15 +41,18 @@ from acef.retarget.workspace import Clutch, WorkspaceMap
 from acef.robots.registry import get_spec
 from acef.robots.scene import build_scene, portable_scene_xml
 from acef.robots.spec import RobotSpec
+from acef.sim.cameras import SceneCameras
 from acef.sim.contact import ContactForce
 from acef.sim.follower import SimFollower
-from acef.sim.rig import SimLeaderRig, SimOperator
+from acef.sim.rig import JointCopyRig, SimLeaderRig, SimOperator
 from acef.sim.tasks import TaskBase, make_task
+from acef.teleop.joint_copy import JointCopyLoop
 from acef.teleop.loop import TeleopLoop
 
 LEADER_REACH_FLOOR = 0.03  # the lowest comfortable tip height above the leader's table (m)
 TABLE_MARGIN = 0.08  # how far below the table top the operator must be able to press (m)
 SCALE = 1.5  # leader → robot workspace scale
+DEVICES = ("acef", "joint_copy")  # the leader: ACE-F's 3-DoF arm, or a joint-copy replica
 
 RobotWaypoints = list[tuple[float, np.ndarray, str, float]]  # duration, TCP point, label, grip
 Plan = Callable[[np.ndarray, float], RobotWaypoints]  # (home TCP, table top) in the base frame
@@ -78,8 +89,8 @@ class TaskOperator:
 
 @dataclass
 class SimTeleop:
-    loop: TeleopLoop
-    rig: SimLeaderRig
+    loop: TeleopLoop | JointCopyLoop
+    rig: SimLeaderRig | JointCopyRig
     operator: SimOperator
     follower: SimFollower
     workspace: WorkspaceMap
@@ -89,6 +100,7 @@ class SimTeleop:
     task: TaskBase | None = None
     senses: str | None = None  # the task operator's senses; None for a scripted plan
     model_xml: str | None = None  # with `portable`: the text the follower's model came from
+    device: str = "acef"
 
     @property
     def duration(self) -> float | None:
@@ -107,29 +119,79 @@ def build_sim_teleop(
     hand: HandImpedance | None = None,
     imu_noise_rad: float = 0.002,
     portable: bool = False,
+    device: str = "acef",
     **task_kwargs: object,
 ) -> SimTeleop:
     """A seeded simulation: the task draws its instance, the operator its person and noise.
 
     With `portable` the follower simulates the model compiled from the scene's portable MJCF
-    (`model_xml`), the text a dataset stores, so replays of a recording are exact.
+    (`model_xml`), the text a dataset stores, so replays of a recording are exact. A
+    joint-copy device renders no force: its feedback is off, and asking for it is an error.
     """
+    if device not in DEVICES:
+        raise InputError(f"unknown device '{device}'; valid: {', '.join(DEVICES)}")
     spec = get_spec(robot) if isinstance(robot, str) else robot
     if isinstance(task, str):
         task = make_task(task, **task_kwargs)
     if isinstance(operator, TaskOperator) and task is None:
         raise InputError("a task operator needs a task; give a ScriptedPlan for free space")
+    if device == "joint_copy" and feedback is not None and feedback.enabled:
+        raise InputError("a joint-copy leader has no motors to render force feedback; "
+                         "use feedback off with device joint_copy")
     task_rng, person_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
-    scene = build_scene(spec)
+    layout = task.layout if task is not None else None
+    scene = build_scene(spec, layout)
     if task is not None:
         task.build(scene, task_rng)
     model_xml = None
     if portable:
         model_xml = portable_scene_xml(spec, scene)
         scene = mujoco.MjSpec.from_string(model_xml)
-    follower = SimFollower(spec, scene=scene)
+    follower = SimFollower(spec, layout, scene=scene)
     if task is not None:
         task.reset(follower.model, follower.data, task_rng)
+    config = feedback or FeedbackConfig(enabled=device == "acef")
+    parts = (_acef_leader if device == "acef" else _joint_copy_leader)(
+        spec, follower, scale, config)
+    home_tcp = parts.home_tcp
+    person: SimOperator
+    if isinstance(operator, ScriptedPlan):
+        person = scripted_operator(operator, parts.workspace, parts.start,
+                                   follower.table_top_in_base, home_tcp, hand)
+        imu_seed, cameras = seed, None
+    else:
+        person = ReactiveOperator(
+            Hand(hand), parts.workspace, parts.reach, parts.start,
+            Vision(follower.base, person_rng, operator.vision_noise),
+            Touch(parts.workspace.rotation, person_rng), behaviour_for(task, operator.senses),
+            person_rng, clutch=parts.clutch,
+        )
+        imu_seed = int(person_rng.integers(1 << 30))
+        cameras = SceneCameras(follower.model, follower.data, follower.base)
+    loop, rig = parts.wire(person, cameras, imu_seed, imu_noise_rad)
+    return SimTeleop(
+        loop, rig, person, follower, parts.workspace, ContactForce(follower.model), home_tcp,
+        config, task, operator.senses if isinstance(operator, TaskOperator) else None,
+        model_xml, device,
+    )
+
+
+@dataclass
+class _LeaderParts:
+    """A device's side of the system before the operator is on it: where the hand starts,
+    the map it aims through, its reach and clutch, and how to wire the loop."""
+
+    home_tcp: np.ndarray
+    workspace: WorkspaceMap
+    start: np.ndarray
+    reach: Callable[[np.ndarray], bool]
+    clutch: Clutch | None
+    wire: Callable[[SimOperator, SceneCameras | None, int, float],
+                   tuple[TeleopLoop | JointCopyLoop, SimLeaderRig | JointCopyRig]]
+
+
+def _acef_leader(spec: RobotSpec, follower: SimFollower, scale: float,
+                 config: FeedbackConfig) -> _LeaderParts:
     ik = AugmentedIK(spec)
     home_tcp = ik.tcp_pose()[0]
     leader = SimulatedLeader(timestep=float(follower.model.opt.timestep))
@@ -138,28 +200,37 @@ def build_sim_teleop(
     leader.reset(leader_home)
     workspace = WorkspaceMap.anchored(arm.fk(leader_home), home_tcp, scale)
     clutch = Clutch(workspace)
-    config = feedback or FeedbackConfig()
-    if isinstance(operator, ScriptedPlan):
-        person: SimOperator = scripted_operator(operator, workspace, arm.fk(leader_home),
-                                                follower.table_top_in_base, home_tcp, hand)
-        imu_seed = seed
-    else:
-        person = ReactiveOperator(
-            Hand(hand), arm, clutch, arm.fk(leader_home),
-            Vision(follower.model, follower.data, follower.base, person_rng,
-                   operator.vision_noise, lit=bool(getattr(task, "lights_on", True))),
-            Touch(workspace, person_rng), behaviour_for(task, operator.senses), person_rng,
-        )
-        imu_seed = int(person_rng.integers(1 << 30))
-    rig = SimLeaderRig(leader, person)
-    imu = SimulatedImu(rig.orientation, lambda: leader.time, noise_rad=imu_noise_rad,
-                       seed=imu_seed)
-    loop = TeleopLoop.anchored(rig, arm, imu, follower, ik, clutch, config,
-                               gripper_input=rig, simulated=[rig])
-    return SimTeleop(
-        loop, rig, person, follower, workspace, ContactForce(follower.model), home_tcp, config,
-        task, operator.senses if isinstance(operator, TaskOperator) else None, model_xml,
-    )
+
+    def wire(person: SimOperator, cameras: SceneCameras | None, imu_seed: int,
+             imu_noise_rad: float) -> tuple[TeleopLoop, SimLeaderRig]:
+        rig = SimLeaderRig(leader, person, cameras)
+        imu = SimulatedImu(rig.orientation, lambda: leader.time, noise_rad=imu_noise_rad,
+                           seed=imu_seed)
+        loop = TeleopLoop.anchored(rig, arm, imu, follower, ik, clutch, config,
+                                   gripper_input=rig, simulated=[rig])
+        return loop, rig
+
+    return _LeaderParts(home_tcp, workspace, arm.fk(leader_home), arm_reach(arm), clutch, wire)
+
+
+def _joint_copy_leader(spec: RobotSpec, follower: SimFollower, scale: float,
+                       config: FeedbackConfig) -> _LeaderParts:
+    """The replica at the robot's pose, as a person sets a GELLO arm before starting."""
+    home_tcp = follower.tcp_position()
+    replica = SimulatedReplica(spec, ReplicaSpec(scale=1.0 / scale),
+                               timestep=float(follower.model.opt.timestep))
+    replica.reset(follower.q)
+    start = replica.handle_position
+    workspace = WorkspaceMap.anchored(start, home_tcp, scale)
+
+    def wire(person: SimOperator, cameras: SceneCameras | None, imu_seed: int,
+             imu_noise_rad: float) -> tuple[JointCopyLoop, JointCopyRig]:
+        rig = JointCopyRig(replica, person, cameras)
+        loop = JointCopyLoop(rig, follower, follower.q, replica.kinematics.handle_pose,
+                             replica.spec.scale, gripper_input=rig, simulated=[rig])
+        return loop, rig
+
+    return _LeaderParts(home_tcp, workspace, start, anywhere, None, wire)
 
 
 def scripted_operator(operator: ScriptedPlan, workspace: WorkspaceMap, start: np.ndarray,

@@ -1,5 +1,5 @@
-"""A task trial: tick a simulated system until the task succeeds, the operator is done, or
-time runs out, then grade it."""
+"""A task trial: tick a simulated system until the task succeeds, the task ends the episode
+(a robosuite termination: `task.failure`), the operator is done, or time runs out; grade it."""
 
 from __future__ import annotations
 
@@ -12,11 +12,14 @@ SETTLE_S = 0.5  # after the operator stops, the scene settles before it is grade
 
 def run_trial(system: SimTeleop, max_seconds: float, stop_on_success: bool = True,
               check_period: float = 0.05) -> dict[str, Any]:
-    """Tick until success (if `stop_on_success`), the operator is done, or `max_seconds`.
+    """Tick until success (if `stop_on_success`), a task failure, the operator is done, or
+    `max_seconds`.
 
-    Returns the task's metrics plus `success`, `time_s` (simulated), `timed_out`, the
-    operator's senses, whether feedback was on, the operator's notes (what it believed) and
-    the loop's telemetry under "loop" (deadline misses, IK ticks without a solution).
+    Returns the task's metrics plus `success`, `time_s` (simulated), `timed_out`, `failure`
+    (what ended a failed episode: the task's cause, "timed out", or "incomplete" when the
+    operator stopped short; None on success), the device, the operator's senses, whether
+    feedback was on, the operator's notes (what it believed) and the loop's telemetry under
+    "loop" (deadline misses, IK ticks without a solution).
     """
     loop, task, follower = system.loop, system.task, system.follower
     if task is None:
@@ -36,6 +39,8 @@ def run_trial(system: SimTeleop, max_seconds: float, stop_on_success: bool = Tru
         if stop_on_success and task.success(model, data):
             succeeded = True
             break
+        if task.failure is not None:
+            break
         if system.operator.done:
             for _ in range(settle):
                 loop.tick()
@@ -44,12 +49,16 @@ def run_trial(system: SimTeleop, max_seconds: float, stop_on_success: bool = Tru
     task.finish(model, data)
     metrics = task.metrics()
     success = succeeded or task.success(model, data)
+    timed_out = ticks >= limit and not success
     telemetry = loop.telemetry()
     del telemetry["stages"]
     metrics.update({
         "success": bool(success),
-        "timed_out": ticks >= limit and not success,
+        "timed_out": timed_out,
+        "failure": None if success else task.failure or ("timed out" if timed_out
+                                                         else "incomplete"),
         "time_s": float(metrics.get("time_s", ticks * loop.dt)),
+        "device": system.device,
         "senses": system.senses,
         "feedback": system.feedback.enabled,
         "operator": dict(getattr(system.operator, "notes", {})),

@@ -19,12 +19,15 @@ import numpy as np
 
 from acef.devices.imu import ImuAlignment, ImuReader, open_imu
 from acef.devices.leader_hw import DynamixelLeader, open_leader
+from acef.devices.replica_hw import open_replica
 from acef.feedback.spring import FeedbackConfig
 from acef.ik.solver import AugmentedIK
+from acef.leader.replica import ReplicaKinematics, ReplicaSpec, replica_model
 from acef.retarget.workspace import Clutch, WorkspaceMap
 from acef.robots.spec import RobotSpec
 from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower, OrientationSource
+from acef.teleop.joint_copy import JointCopyLoop
 from acef.teleop.loop import TeleopLoop
 
 WORKSPACE_SCALE = 1.5
@@ -118,7 +121,32 @@ def open_hardware_session(
     return HardwareSession(loop, leader)
 
 
-def drive(loop: TeleopLoop, seconds: float | None) -> SessionResult:
+def open_joint_copy_session(
+    stack: contextlib.ExitStack,
+    spec: RobotSpec,
+    follower: Follower,
+    q_follower: np.ndarray,
+    leader_port: str,
+    calibration: str | None = None,
+    accept_slow_usb: bool = False,
+) -> JointCopyLoop:
+    """Open the joint-copy leader (read only, torque off) and build its loop, which refuses a
+    leader pose too far from the follower's `q_follower`; tick it right away (nothing to arm).
+    The leader's bus closes when `stack` unwinds."""
+    replica = open_replica(leader_port, spec, calibration_path=calibration,
+                           latency_policy="warn" if accept_slow_usb else "refuse")
+    stack.callback(replica.close)
+    replica.connect()
+    shape = ReplicaSpec()  # its size only scales the Tick's leader-frame handle
+    kinematics = ReplicaKinematics(replica_model(spec, shape))
+    loop = JointCopyLoop(replica, follower, q_follower, kinematics.handle_pose, shape.scale)
+    loop.clock = RateClock(1.0 / loop.dt, realtime=True)
+    stack.callback(loop.stop)
+    loop.clock.start()
+    return loop
+
+
+def drive(loop: TeleopLoop | JointCopyLoop, seconds: float | None) -> SessionResult:
     """Tick until `seconds` of loop time (None: until Ctrl-C); the clock must be started."""
     start = time.perf_counter()
     ticks, stopped_by = 0, "time"

@@ -29,16 +29,17 @@ STRATEGIES: dict[str, type[Strategy]] = {
 
 def behaviour_for(task: Any, senses: str) -> Behaviour:
     """The state machine of the task's strategy with `senses`, for a person drawn from the
-    operator's rng."""
+    operator's rng; the strategy gets the task's brief, never the task itself."""
     if senses not in SENSES:
         raise InputError(f"unknown operator senses '{senses}'; valid: {', '.join(SENSES)}")
     if task.name not in STRATEGIES:
         raise InputError(f"no simulated operator for task '{task.name}'; "
                          f"available: {', '.join(STRATEGIES)}")
     strategy_class = STRATEGIES[task.name]
+    brief = task.brief()
 
     def behaviour(op: ReactiveOperator) -> Iterator[None]:
-        strategy = strategy_class(task, senses == "force", draw_style(op.rng))
+        strategy = strategy_class(brief, senses == "force", draw_style(op.rng))
         yield from strategy.run(op)
 
     return behaviour

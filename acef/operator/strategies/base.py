@@ -3,12 +3,14 @@
 A strategy is how a person does one task. Its `plan` is a generator (the task's state
 machine) that `ReactiveOperator` advances every decision period; it acts only through the
 operator (hand target, wrist yaw, trigger) and perceives only through `op.vision` (noisy,
-camera-limited) and `op.touch` (the felt handle force). What it is *told* is the task's
-public description (object names and sizes, the goal); hidden state (block masses, the
-dragging line) is never read.
+camera-limited snapshots) and `op.touch` (the felt handle force). What it is *told* is the
+task's brief (`TaskBase.brief()`: object names and sizes, the goal, a plain copy); hidden
+state (block masses, the dragging line) and the simulator are out of its reach.
 
-`touch` selects the senses: with it the person uses the force cue (feedback on), without it
-only what the cameras show (feedback off, or a joint-copy leader without force).
+One policy per task, parameterised by the senses: `touch` says whether the person can feel
+the force cue (feedback on) or only see (feedback off, or a joint-copy leader, which renders
+nothing). The same decision rules run either way; a sense the person lacks simply gives no
+evidence, so what it costs (scale uses, late stops, uneven pressure) comes out of the rules.
 """
 
 from __future__ import annotations

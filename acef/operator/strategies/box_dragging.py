@@ -1,7 +1,10 @@
 """The paper's Box Dragging: pull the block by its handle until it meets the hidden ridge.
 
-With touch the person stops when the felt resistance rises; by sight it stops when it sees
-the block stall, and with the lights off drags blind to a guess of the far half.
+One rule, whatever the senses: drag on until some sense says the block is stuck, then let
+go. Touch says so when the felt pull rises above its steady level; sight says so when the
+block is seen to move much less than the hand (only while the lights are on: the paper's
+blind condition turns them off for the latter half). With no sense left that could tell,
+the person stops where they guess the obstacle to be (the middle of the far half).
 """
 
 from __future__ import annotations
@@ -20,6 +23,41 @@ RESISTANCE_RISE_N = 0.4  # felt rise of the dragging resistance read as "it is s
 RESISTANCE_WINDOW = 50  # decisions: the steady pull felt over the previous half second
 STALL_WINDOW = 20  # decisions (0.2 s) between the looks compared
 STALL_RATIO = 0.3  # seen block speed below this share of the hand's reads as a stall
+GUESS_TRAVEL = 0.35  # with no sense to tell, how far the person drags (m, robot frame)
+
+
+class Resistance:
+    """Touch: the felt pull along the drag rises above its level of half a second before."""
+
+    def __init__(self) -> None:
+        self.pull: list[float] = []
+        self.rising = 0
+
+    def stuck(self, op: ReactiveOperator) -> bool:
+        self.pull.append(float(op.touch.felt @ -DIRECTION))
+        if len(self.pull) < 2 * RESISTANCE_WINDOW:
+            return False
+        baseline = float(np.median(self.pull[-2 * RESISTANCE_WINDOW:-RESISTANCE_WINDOW]))
+        self.rising = self.rising + 1 if self.pull[-1] - baseline > RESISTANCE_RISE_N else 0
+        return self.rising >= CONTACT_CONFIRM
+
+
+class Stall:
+    """Sight: over `STALL_WINDOW` fresh looks the block moved much less than the hand."""
+
+    def __init__(self) -> None:
+        self.looks: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def stuck(self, op: ReactiveOperator) -> bool:
+        if not op.vision.sees("drag_block"):
+            self.looks.clear()  # nothing fresh to compare (the lights are off)
+            return False
+        self.looks.append((op.vision.look("drag_block").position, op.aim()))
+        if len(self.looks) <= STALL_WINDOW:
+            return False
+        (block0, hand0), (block1, hand1) = self.looks[-STALL_WINDOW], self.looks[-1]
+        hand_step = float((hand1 - hand0) @ DIRECTION)
+        return hand_step > 0.005 and float((block1 - block0) @ DIRECTION) < STALL_RATIO * hand_step
 
 
 class BoxDraggingStrategy(Strategy):
@@ -40,51 +78,25 @@ class BoxDraggingStrategy(Strategy):
         else:
             yield from look_down(op, st, float(handle[2]))
         yield from op.squeeze(1.0, 0.4)
-        if not self.touch and not op.vision.lit:  # blind and numb: drag to a guess
-            guess = op.aim().copy()
-            guess[1] = float(position[1]) - 0.35
-            yield from op.go(guess, DRAG_SPEED, label="drag blind")
-        else:
-            op.label = "drag"
-            op.reach(op.aim() + DIRECTION * 0.7, DRAG_SPEED, linear=True)
-            yield from op.wait(1.0)  # the pull builds up and the block gets going
-            if self.touch:
-                yield from self._until_resistance(op)
+        op.label = "drag"
+        guess = float(op.aim() @ DIRECTION) + GUESS_TRAVEL
+        op.reach(op.aim() + DIRECTION * 0.7, DRAG_SPEED, linear=True)
+        yield from op.wait(1.0)  # the pull builds up and the block gets going
+        resistance, stall = Resistance(), Stall()
+        while op.moving():
+            yield
+            if self.touch and resistance.stuck(op):
+                op.notes["stopped_by"] = "touch"
                 yield from op.wait(st.haptic_reaction)
-            else:
-                yield from self._until_stall(op)
+                break
+            if stall.stuck(op):
+                op.notes["stopped_by"] = "sight"
                 yield from op.wait(st.visual_reaction)
-            op.stop()
+                break
+            if not (self.touch or op.vision.lit) and float(op.aim() @ DIRECTION) >= guess:
+                op.notes["stopped_by"] = "guess"
+                break
+        op.stop()
         op.label = "release"
         yield from op.squeeze(0.0, 0.3)
         yield from op.go(op.aim() + UP * 0.1, st.speed, label="done")
-
-    @staticmethod
-    def _until_resistance(op: ReactiveOperator) -> Iterator[None]:
-        """Drag on until the felt pull rises above its steady level of the last half second."""
-        resistance: list[float] = []
-        rising = 0
-        while op.moving():
-            yield
-            resistance.append(float(op.touch.felt @ -DIRECTION))
-            if len(resistance) < 2 * RESISTANCE_WINDOW:
-                continue
-            baseline = float(np.median(resistance[-2 * RESISTANCE_WINDOW:-RESISTANCE_WINDOW]))
-            rising = rising + 1 if resistance[-1] - baseline > RESISTANCE_RISE_N else 0
-            if rising >= CONTACT_CONFIRM:
-                return
-
-    @staticmethod
-    def _until_stall(op: ReactiveOperator) -> Iterator[None]:
-        """Drag on until the block is seen to move much less than the hand."""
-        seen = [op.vision.look("drag_block").position]
-        hand = [op.aim()]
-        while op.moving():
-            yield
-            seen.append(op.vision.look("drag_block").position)
-            hand.append(op.aim())
-            if len(seen) > STALL_WINDOW:
-                block_step = float((seen[-1] - seen[-STALL_WINDOW]) @ DIRECTION)
-                hand_step = float((hand[-1] - hand[-STALL_WINDOW]) @ DIRECTION)
-                if hand_step > 0.005 and block_step < STALL_RATIO * hand_step:
-                    return

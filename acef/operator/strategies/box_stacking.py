@@ -1,8 +1,12 @@
 """The paper's Box Stacking: four blocks of unknown weight, stacked heaviest to lightest.
 
-With touch the person lifts each block and reads its weight from the downward felt force,
-turning to the balance only for neighbours it cannot tell apart; by sight it must sort the
-blocks on the balance (the heavier of two pans, read from the tilt) and stacks by sight.
+One rule, whatever the senses: sort the blocks by insertion, and for each comparison trust
+what is known when it settles the question, else weigh the pair on the balance. With touch
+the person first lifts each block and judges its weight from the downward felt force (Weber
+noise, and a floor below which a hand feels nothing); a pair whose judged weights differ by
+more than `DOUBT_Z` times their combined uncertainty is settled by feel. Without touch
+nothing is known, so every comparison is a weighing, and how many depends on the blocks'
+order (3 to 6 for four blocks): the number of scale uses is an outcome, not a constant.
 """
 
 from __future__ import annotations
@@ -16,8 +20,8 @@ from acef.operator.skills import UP, grasp, release, settle_felt
 from acef.operator.strategies.base import Strategy
 
 WEIGH_HOLD_S = 1.0  # holding a lifted block still before judging its weight
-WEIGHT_DOUBT = 0.25  # judged weights closer than this (relative) send a pair to the balance
-FELT_THRESHOLD_N = 0.05  # ... as do pairs closer than a hand can feel at all
+FELT_FLOOR_N = 0.05  # the smallest force difference a hand can feel at all
+DOUBT_Z = 2.0  # judged weights closer than this many combined sds go to the balance
 
 
 class BoxStackingStrategy(Strategy):
@@ -28,12 +32,56 @@ class BoxStackingStrategy(Strategy):
         self.half = float(self.task.half)
         self.spots = {b: self.seen(op, b) for b in self.task.blocks}
         self.on_pan: dict[int, str | None] = {0: None, 1: None}
-        if self.touch:
-            order = yield from self._order_by_feel()
-            yield from self._stack(order)
-        else:
-            yield from self._sort_on_balance_and_stack()
+        self.weighed: dict[frozenset[str], str] = {}
+        felt = (yield from self._feel_weights()) if self.touch else {}
+        order = yield from self._insertion_sort(felt)
+        op.notes["order"] = list(order)
+        op.notes["weighings"] = len(self.weighed)
+        yield from self._stack(order)
         yield from op.go(op.aim() + UP * 0.1, self.style.speed, label="done")
+
+    # --- what is known ------------------------------------------------------------------------
+
+    def _feel_weights(self) -> Iterator[None]:
+        """Lift each block, hold it, judge its weight; returns block → (felt N, sd N)."""
+        op, st = self.op, self.style
+        felt: dict[str, tuple[float, float]] = {}
+        for block in self.task.blocks:
+            position, yaw = self.spots[block]
+            yield from op.go(position + UP * (self.half + st.hover), st.speed, yaw=yaw,
+                             label="approach")
+            tare = (yield from settle_felt(op))[2]
+            yield from self._pick(block)
+            op.label = "weigh"
+            held = (yield from settle_felt(op, WEIGH_HOLD_S))[2]
+            weight = op.touch.judge(max(tare - held, 0.0))
+            felt[block] = (weight, op.touch.weber * weight + FELT_FLOOR_N)
+            yield from self._put(position)
+        op.notes["felt_weights_N"] = {b: round(w, 4) for b, (w, _) in felt.items()}
+        op.notes["felt_order"] = sorted(felt, key=lambda b: -felt[b][0])
+        return felt
+
+    def _heavier(self, a: str, b: str, felt: dict[str, tuple[float, float]]) -> Iterator[None]:
+        """Whether `a` is heavier than `b`: by feel when it settles it, else on the balance."""
+        if a in felt and b in felt:
+            (wa, sa), (wb, sb) = felt[a], felt[b]
+            if abs(wa - wb) > DOUBT_Z * float(np.hypot(sa, sb)):
+                return wa > wb
+        pair = frozenset((a, b))
+        if pair not in self.weighed:
+            self.weighed[pair] = yield from self._weigh(a, b)
+        return self.weighed[pair] == a
+
+    def _insertion_sort(self, felt: dict[str, tuple[float, float]]) -> Iterator[None]:
+        """Heaviest first; blocks start in the order felt (or as listed, when nothing is)."""
+        start = sorted(self.task.blocks, key=lambda b: -felt[b][0] if b in felt else 0.0)
+        order: list[str] = []
+        for block in start:
+            i = len(order)
+            while i > 0 and (yield from self._heavier(block, order[i - 1], felt)):
+                i -= 1
+            order.insert(i, block)
+        return order
 
     # --- moves -----------------------------------------------------------------------------
 
@@ -43,98 +91,47 @@ class BoxStackingStrategy(Strategy):
     def _put(self, centre: np.ndarray) -> Iterator[None]:
         return release(self.op, self.style, self.touch, centre, self.half)
 
-    def _to_pan(self, block: str, pan: int) -> Iterator[None]:
+    def _move_to_pan(self, block: str, pan: int) -> Iterator[None]:
         yield from self._pick(block)
         scale = self.task.scale
         top = self.op.vision.geom_position(scale.pan_names[pan]) + UP * scale.pan_half_thickness
         yield from self._put(top + UP * self.half)
         self.on_pan[pan] = block
 
-    def _off_pan(self, pan: int, centre: np.ndarray) -> Iterator[None]:
+    def _clear_pan(self, pan: int) -> Iterator[None]:
+        """Put the block on `pan` back where it was found."""
         block = self.on_pan[pan]
-        self.on_pan[pan] = None
-        yield from self._pick(block)
-        yield from self._put(centre)
+        if block is not None:
+            self.on_pan[pan] = None
+            yield from self._pick(block)
+            yield from self._put(self.spots[block][0])
 
-    def _compare(self) -> Iterator[None]:
-        """Both pans loaded: wait for the beam, read the tilt; returns (heavier, lighter)."""
+    def _weigh(self, a: str, b: str) -> Iterator[None]:
+        """Both on the pans (keeping one already there), wait for the beam, read the tilt;
+        returns the heavier."""
         op = self.op
+        missing = [x for x in (a, b) if x not in self.on_pan.values()]
+        free = [p for p, x in self.on_pan.items() if x not in (a, b)]
+        for pan in free:  # first clear, then load: no other pair ever rests on the scale
+            yield from self._clear_pan(pan)
+        for block, pan in zip(missing, free, strict=False):
+            yield from self._move_to_pan(block, pan)
         op.label = "read scale"
         yield from op.go(op.aim() + UP * 0.05, self.style.speed)
         yield from op.wait(1.0)
         tilt = op.vision.read_sensor(f"{self.task.scale.prefix}_tilt")
         near, far = self.on_pan[0], self.on_pan[1]
-        return (far, near) if tilt is not None and tilt > 0 else (near, far)
-
-    def _level(self, base: np.ndarray, level: int) -> np.ndarray:
-        return base + UP * (2 * self.half * level)
-
-    # --- with touch: weigh by feel, check doubtful neighbours on the balance ---------------
-
-    def _order_by_feel(self) -> Iterator[None]:
-        op, st = self.op, self.style
-        weights: dict[str, float] = {}
-        for block in self.task.blocks:
-            position, yaw = self.spots[block]
-            yield from op.go(position + UP * (self.half + st.hover), st.speed, yaw=yaw,
-                             label="approach")
-            tare = (yield from settle_felt(op))[2]
-            yield from self._pick(block)
-            op.label = "weigh"
-            held = (yield from settle_felt(op, WEIGH_HOLD_S))[2]
-            weights[block] = op.touch.judge(max(tare - held, 0.0))
-            yield from self._put(position)
-        order = sorted(self.task.blocks, key=lambda b: -weights[b])
-        op.notes["felt_weights_N"] = {b: round(w, 4) for b, w in weights.items()}
-        op.notes["felt_order"] = list(order)
-        for i in range(len(order) - 1):  # one pass of balance checks on doubtful neighbours
-            a, b = order[i], order[i + 1]
-            if weights[a] - weights[b] < max(WEIGHT_DOUBT * weights[a], FELT_THRESHOLD_N):
-                yield from self._to_pan(a, 0)
-                yield from self._to_pan(b, 1)
-                heavy, light = yield from self._compare()
-                yield from self._off_pan(0, self.spots[a][0])
-                yield from self._off_pan(1, self.spots[b][0])
-                order[i], order[i + 1] = heavy, light
-        op.notes["order"] = list(order)
-        return order
+        return far if tilt is not None and tilt > 0 else near
 
     def _stack(self, order: list[str]) -> Iterator[None]:
+        """The heaviest back on its spot (if it is on a pan), the rest onto it in order."""
         base = self.spots[order[0]][0]
+        if order[0] in self.on_pan.values():
+            pan = next(p for p, x in self.on_pan.items() if x == order[0])
+            yield from self._clear_pan(pan)
         for level, block in enumerate(order[1:], start=1):
+            for pan, x in self.on_pan.items():
+                if x == block:
+                    self.on_pan[pan] = None
             yield from self._pick(block)
-            yield from self._put(self._level(base, level))
-
-    # --- by sight: find the heaviest of the rest on the balance, stack it, repeat ---------
-
-    def _sort_on_balance_and_stack(self) -> Iterator[None]:
-        order: list[str] = []
-        candidates = list(self.task.blocks)
-        tower: np.ndarray | None = None
-        on_pan = self.on_pan
-        while candidates:
-            if len(candidates) == 1:
-                heavy = candidates[0]
-            else:
-                queue = [b for b in candidates if b not in on_pan.values()]
-                for pan in (0, 1):
-                    if on_pan[pan] is None:
-                        yield from self._to_pan(queue.pop(0), pan)
-                heavy, light = yield from self._compare()
-                while queue:
-                    pan = 0 if on_pan[0] == light else 1
-                    yield from self._off_pan(pan, self.spots[light][0])
-                    yield from self._to_pan(queue.pop(0), pan)
-                    heavy, light = yield from self._compare()
-            if tower is None:
-                tower = self.spots[heavy][0].copy()
-            spot = self._level(tower, len(order))
-            pan = next((p for p, b in on_pan.items() if b == heavy), None)
-            if pan is not None:
-                yield from self._off_pan(pan, spot)
-            else:
-                yield from self._pick(heavy)
-                yield from self._put(spot)
-            order.append(heavy)
-            candidates.remove(heavy)
-        self.op.notes["order"] = order
+            yield from self._put(base + UP * (2 * self.half * level))

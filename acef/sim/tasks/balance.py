@@ -1,5 +1,9 @@
 """A two-pan balance scale: a beam on a hinge, one pan at each end, and a count of its uses.
 
+A use is one weighing: blocks resting untouched on both pans, for a pair not weighed just
+before (taking a block off and putting another on starts a new weighing; a block lying alone
+on a pan weighs nothing against anything). `placements` counts blocks put down on a pan.
+
 The pans hang below the pivot (arms run down from a hub on a post), so every load lowers the
 centre of mass: the beam settles at a tilt that grows with the mass difference instead of
 falling over, up to the hinge's limit. Pans are rigid with the beam; at the ±0.06 rad limit a
@@ -55,7 +59,10 @@ class BalanceScale:
         self.dwell = dwell
         self.prefix = prefix
         self.uses = 0
+        self.placements = 0
+        self._pair: tuple[frozenset[str], frozenset[str]] | None = None
         self._pans = np.zeros(0, dtype=bool)
+        self._pan_masks: tuple[np.ndarray, np.ndarray] = (self._pans, self._pans)
         self._hinge = (0, 0)
         self._state: dict[str, _Resting] = {}
         self._blocks: dict[str, np.ndarray] = {}
@@ -111,10 +118,15 @@ class BalanceScale:
         self._hinge = (int(joint.qposadr[0]), int(joint.dofadr[0]))
         data.qpos[self._hinge[0]] = 0.0
         data.qvel[self._hinge[1]] = 0.0
-        self._pans = np.isin(np.arange(model.ngeom), [model.geom(n).id for n in self.pan_names])
+        geoms = np.arange(model.ngeom)
+        near, far = (geoms == model.geom(n).id for n in self.pan_names)
+        self._pan_masks = (near, far)
+        self._pans = near | far
         self._state = {name: _Resting() for name in blocks}
         self._blocks = {n: model.geom_bodyid == model.body(n).id for n in blocks}
         self.uses = 0
+        self.placements = 0
+        self._pair = None
 
     def pans(self) -> np.ndarray:
         """Boolean geom mask of both pans."""
@@ -124,10 +136,9 @@ class BalanceScale:
         return float(data.qpos[self._hinge[0]])
 
     def update(self, data: mujoco.MjData, contacts: Contacts, index: SceneIndex) -> None:
-        """Count a use each time a block comes to lie on a pan, untouched, for `dwell` s.
-
-        A block stays "on" while it touches a pan, so re-grasping it there is not a new use.
-        """
+        """Follow which blocks rest on the pans (untouched for `dwell` s to count as put down;
+        a block stays "on" while it touches a pan, so re-grasping it there is no new placement)
+        and count a weighing for each new pair of loads on both pans."""
         now = float(data.time)
         for name, state in self._state.items():
             block = self._blocks[name]
@@ -137,4 +148,16 @@ class BalanceScale:
                 state.since = now
             elif now - state.since >= self.dwell:
                 state.on = wanted
-                self.uses += int(wanted)
+                self.placements += int(wanted)
+        loads = tuple(
+            frozenset(n for n, s in self._state.items()
+                      if s.on and contacts.touching(self._blocks[n], pan))
+            for pan in self._pan_masks
+        )
+        if not all(loads):
+            self._pair = None  # a pan emptied: the next loading is a new weighing
+            return
+        held = any(contacts.touching(self._blocks[n], index.robot) for load in loads for n in load)
+        if not held and loads != self._pair:
+            self._pair = (loads[0], loads[1])
+            self.uses += 1

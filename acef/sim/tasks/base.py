@@ -10,6 +10,7 @@ then `step_metrics` once per physics step.
 from __future__ import annotations
 
 import itertools
+from types import SimpleNamespace
 from typing import Protocol, runtime_checkable
 
 import mujoco
@@ -56,6 +57,13 @@ class SceneIndex:
         self.finger = np.array([self._finger_of(int(b)) for b in geom_body])
         self.table = self.geoms_of(model.body(TABLE).id)
         self.world = geom_body == 0
+        gripper = ROBOT_PREFIX + GRIPPER_PREFIX
+        names = [model.body(b).name for b in range(model.nbody)]
+        in_gripper = np.array([n.startswith(gripper) for n in names])
+        in_robot = np.array([n.startswith(ROBOT_PREFIX) for n in names])
+        self.arm = self.robot & ~in_gripper[geom_body]  # robosuite's robot model, not its gripper
+        arm_body = in_robot & ~in_gripper
+        self.arm_joints = np.flatnonzero(arm_body[model.jnt_bodyid] & (model.jnt_limited > 0))
 
     def _finger_of(self, body: int) -> int:
         """The top-most jointed gripper body above `body` (a finger), or -1 (palm, arm, world).
@@ -105,6 +113,10 @@ class TaskBase:
     Metrics that watch for events (a block placed, a block fallen) are evaluated every `period`
     seconds of simulated time rather than every physics step: 100 Hz catches every such event
     and keeps the task's cost well below the physics'. Set `period = 0` for every step.
+
+    `failure` names what ended an episode early (robosuite's terminations, e.g. Wipe's joint
+    limit); a trial stops there. `brief()` is what an operator is told about the task: names,
+    sizes and the goal, never the hidden state (masses, the obstacle) nor the simulator.
     """
 
     name = "task"
@@ -116,6 +128,11 @@ class TaskBase:
         self._t0 = 0.0
         self._elapsed = 0.0
         self._last_update = -np.inf
+        self.failure: str | None = None
+
+    def brief(self) -> SimpleNamespace:
+        """The task's public description, a plain copy (subclasses add their facts)."""
+        return SimpleNamespace(name=self.name, table_top=self.table_top)
 
     def index(self, model: mujoco.MjModel) -> SceneIndex:
         if self._index is None or self._index.model is not model:
@@ -148,10 +165,18 @@ class TaskBase:
         self._t0 = float(data.time)
         self._elapsed = 0.0
         self._last_update = -np.inf
+        self.failure = None
 
     @property
     def table_top(self) -> float:
         return self.layout.table_top
+
+
+def use_robosuite_contacts(scene: mujoco.MjSpec) -> None:
+    """robosuite's contact settings (its `base.xml`): elliptic friction cones, impratio 20,
+    so that grasps slip, and tools slide, as in robosuite's own tasks."""
+    scene.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    scene.option.impratio = 20.0
 
 
 def yaw_quat(yaw: float) -> np.ndarray:

@@ -3,21 +3,27 @@ obstacle and let go before the block crosses it.
 
 Paper (Experiments, "Simulated Box Dragging"): one weighted block with a handle at one end of
 the table, an invisible obstacle placed at random on the other side; graded on speed,
-distance from the obstacle and success (stopped before crossing the line). The paper gives no
-numbers; ours: a 10 × 10 × 6 cm block of 1 kg (friction 1 on the table: about 10 N to drag)
-with a 2.4 cm square, 6 cm tall handle; it starts at y = 0.25 m (±2 cm in x and y) and is
-dragged towards −y; the obstacle's near face (the line) is drawn uniformly in y ∈
-[−0.25, −0.05] m. The obstacle is a low ridge (1.2 cm) across the lane: physical, so the
-operator feels the block stop, but low enough that pulling on regardless drags the block
-over it, which is the failure the paper grades. It is in geom group 5 with alpha 0, so no
-camera renders it.
+distance from the obstacle and success (stopped before crossing the line); in the blind
+condition the lights go off for the latter half of the task. The paper gives no numbers;
+ours: a 12 × 12 × 5 cm block of 1.5 kg (friction 0.4 on the table: about 6 N to drag) with a
+2.4 cm square, 6 cm tall handle; it starts at y = 0.25 m (±2 cm in x and y) and is dragged
+towards −y; the obstacle's near face (the line) is drawn uniformly in y ∈ [−0.25, −0.05] m,
+the far half of the table. The obstacle is a low ridge (1.2 cm) across the lane: physical,
+so the operator feels the block stop, but low enough that pulling on regardless drags the
+block over it, which is the failure the paper grades. It is in geom group 5 with alpha 0, so
+no camera renders it.
 
-`lights_on=False` switches the scene's lights and headlight off: the cameras then show
-nothing and only the force cue is left. `show_line` draws the line on the table for lit runs
-(off by default, as in the paper); `obstacle_visible()` says whether the operator can see it.
+`lights_on=False` is the paper's blind condition: the scene's lights and headlight go off
+once the block's leading edge crosses the middle of the table (y = `dark_from_y`, where the
+obstacle's half begins), for the latter half of the drag; the cameras then show nothing and
+only the force cue is left. `show_line` draws
+the line on the table for lit runs (off by default, as in the paper); `obstacle_visible()`
+says whether the operator can see it.
 """
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -48,6 +54,7 @@ class BoxDragging(TaskBase):
         obstacle_height: float = 0.012,
         cross_tolerance: float = 0.002,
         reach_tolerance: float = 0.05,
+        dark_from_y: float = 0.0,
     ):
         super().__init__(layout)
         self.lights_on = lights_on
@@ -62,7 +69,10 @@ class BoxDragging(TaskBase):
         self.obstacle_height = obstacle_height
         self.cross_tolerance = cross_tolerance
         self.reach_tolerance = reach_tolerance
+        self.dark_from_y = dark_from_y
         self.line_y = 0.0
+        self.dark_since: float | None = None  # when the lights went out (s into the trial)
+        self._lights: tuple[np.ndarray, int] | None = None
         self._trajectory: list[np.ndarray] = []
         self._released = True
 
@@ -92,10 +102,12 @@ class BoxDragging(TaskBase):
             contype=0, conaffinity=0, group=1,
             rgba=[0.9, 0.1, 0.1, 1.0 if self.show_line else 0.0],
         )
-        if not self.lights_on:
-            for light in scene.lights:
-                light.active = False
-            scene.visual.headlight.active = 0
+
+    def brief(self) -> SimpleNamespace:
+        facts = super().brief()
+        facts.half, facts.handle_half = self.half.copy(), self.handle_half.copy()
+        facts.far_half_y = self.dark_from_y  # the obstacle is beyond (-y): the "other side"
+        return facts
 
     def reset(self, model: mujoco.MjModel, data: mujoco.MjData, rng: np.random.Generator) -> None:
         xy = self.start + rng.uniform(-self.start_jitter, self.start_jitter, size=2)
@@ -104,10 +116,20 @@ class BoxDragging(TaskBase):
         self.line_y = float(rng.uniform(*self.line_range))
         model.body_pos[model.body("drag_obstacle").id, 1] = self.line_y - 0.005
         model.body_pos[model.body("drag_line").id, 1] = self.line_y + 0.002
+        self._switch_lights(model, on=True)
+        self.dark_since = None
         mujoco.mj_forward(model, data)
         self._trajectory = [self.block_position(model, data)]
         self._released = True
         self._start_clock(data)
+
+    def _switch_lights(self, model: mujoco.MjModel, on: bool) -> None:
+        """All lights and the headlight on (as built) or off."""
+        if self._lights is None:
+            self._lights = (model.light_active.copy(), int(model.vis.headlight.active))
+        lights, headlight = self._lights
+        model.light_active[:] = lights if on else 0
+        model.vis.headlight.active = headlight if on else 0
 
     def block_position(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         return data.xpos[model.body("drag_block").id].copy()
@@ -117,8 +139,13 @@ class BoxDragging(TaskBase):
         return stop_distance(position, [0.0, self.line_y, 0.0], DIRECTION, float(self.half[1]))
 
     def _update(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        self._trajectory.append(self.block_position(model, data))
+        position = self.block_position(model, data)
+        self._trajectory.append(position)
         self._released = self._free(model, data)
+        leading_edge = position[1] - self.half[1]
+        if not self.lights_on and self.dark_since is None and leading_edge < self.dark_from_y:
+            self._switch_lights(model, on=False)
+            self.dark_since = self._elapsed
 
     def _free(self, model: mujoco.MjModel, data: mujoco.MjData) -> bool:
         """The robot has let go: nothing of it touches the block or its handle."""
@@ -151,4 +178,5 @@ class BoxDragging(TaskBase):
             "released": self._released,
             "line_y_m": self.line_y,
             "lights_on": self.lights_on,
+            "dark_since_s": self.dark_since,
         }

@@ -8,6 +8,7 @@ between any two (so a balance can tell every pair apart), drawn at each reset; b
 without overlap in x ∈ [-0.15, 0.15], y ∈ [-0.25, 0.0] (discs of 5 cm radius, leaving room for
 the fingers), random yaw; the scale to the robot's left.
 
+A scale use is one weighing (a pair of blocks resting on the two pans, see `BalanceScale`).
 A block is "in the tower" once it rests on another block untouched; knocking it off (it then
 touches the table, the floor or a pan without being held) is a topple. Blocks falling within
 0.5 s of each other are one topple: one knock, one blunder.
@@ -16,6 +17,7 @@ touches the table, the floor or a pan without being held) is a topple. Blocks fa
 from __future__ import annotations
 
 import itertools
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -78,6 +80,13 @@ class BoxStacking(TaskBase):
         self._last_topple = -np.inf
         self._success = False
         self._masks: dict[str, np.ndarray] = {}
+
+    def brief(self) -> SimpleNamespace:
+        facts = super().brief()
+        facts.blocks, facts.half = list(self.blocks), self.half
+        facts.scale = SimpleNamespace(pan_names=self.scale.pan_names, prefix=self.scale.prefix,
+                                      pan_half_thickness=self.scale.pan_half_thickness)
+        return facts
 
     def build(self, scene: mujoco.MjSpec, rng: np.random.Generator) -> None:
         for i, name in enumerate(self.blocks):
@@ -169,6 +178,7 @@ class BoxStacking(TaskBase):
             "time_s": self._elapsed,
             "success": self._success,
             "scale_uses": self.scale.uses,
+            "scale_placements": self.scale.placements,
             "topples": self.topples,
             "masses_kg": self.masses.tolist(),
         }

@@ -3,16 +3,19 @@
 Numbers from robosuite 1.5.2 `environments/manipulation/lift.py`: cube half-size drawn in
 [0.020, 0.022] m per axis, density 1000 kg/m³ (BoxObject default), friction (1, 0.005, 1e-4);
 centre placed uniformly in ±0.03 m around the table centre, random yaw, dropped from 1 cm;
-success when the cube's centre is higher than table top + 0.04 m.
+success when the cube's centre is higher than table top + 0.04 m; robosuite's contact
+settings (elliptic cones, impratio 20).
 """
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
 
 from acef.robots.scene import TableLayout
-from acef.sim.tasks.base import TaskBase, add_box, place_free, yaw_quat
+from acef.sim.tasks.base import TaskBase, add_box, place_free, use_robosuite_contacts, yaw_quat
 
 
 class Lift(TaskBase):
@@ -33,7 +36,13 @@ class Lift(TaskBase):
         self._max_height = 0.0
         self._success = False
 
+    def brief(self) -> SimpleNamespace:
+        facts = super().brief()
+        facts.half = self.half.copy()
+        return facts
+
     def build(self, scene: mujoco.MjSpec, rng: np.random.Generator) -> None:
+        use_robosuite_contacts(scene)
         self.half = rng.uniform(*self.size_range, size=3)
         add_box(scene.worldbody, "cube", self.half, [1, 0, 0, 1],
                 friction=[1.0, 0.005, 0.0001])

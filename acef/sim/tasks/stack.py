@@ -5,15 +5,26 @@ Numbers from robosuite 1.5.2 `environments/manipulation/stack.py`: cube A half-s
 table centre without overlap (discs of the cubes' horizontal radii), random yaw, dropped from
 1 cm. Success (its `r_stack > 0`): A higher than table top + 0.04 m, A touching B, and A not
 grasped; "grasped" is contact with two different fingers (robosuite checks its finger pads).
+robosuite's contact settings (elliptic cones, impratio 20).
 """
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
 
 from acef.robots.scene import TableLayout
-from acef.sim.tasks.base import Contacts, TaskBase, add_box, place_free, sample_xy, yaw_quat
+from acef.sim.tasks.base import (
+    Contacts,
+    TaskBase,
+    add_box,
+    place_free,
+    sample_xy,
+    use_robosuite_contacts,
+    yaw_quat,
+)
 
 
 class Stack(TaskBase):
@@ -33,7 +44,13 @@ class Stack(TaskBase):
         self.lift_height = lift_height
         self._success = False
 
+    def brief(self) -> SimpleNamespace:
+        facts = super().brief()
+        facts.half = dict(self.half)
+        return facts
+
     def build(self, scene: mujoco.MjSpec, rng: np.random.Generator) -> None:
+        use_robosuite_contacts(scene)
         add_box(scene.worldbody, "cubeA", [self.half["cubeA"]] * 3, [1, 0, 0, 1])
         add_box(scene.worldbody, "cubeB", [self.half["cubeB"]] * 3, [0, 1, 0, 1])
 

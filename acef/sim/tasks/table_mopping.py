@@ -4,7 +4,12 @@ steady speed and pressure; two layouts, the line left to right or near to far.
 Paper (Experiments, "Simulated Table Mopping"): graded on speed and force consistency, "the
 variation in normal forces experienced by the table". Ours: the true normal force is the
 vertical force of robot↔table contacts, summed every physics step and averaged over 10 ms
-windows; its statistics come from `acef.metrics.tasks.force_consistency`.
+windows; its statistics come from `acef.metrics.tasks.force_consistency`, over all pressing
+samples and again without the touchdown (the first `touchdown_s` = 0.5 s after the tool
+first presses, when a landing's overshoot sets the maximum). Each trial reports the counts,
+means and maxima, so an experiment can pool the max/avg ratio over a condition's trials as
+the paper's single figure per condition does. Speed is the mean along-line speed while
+pressing on the line.
 
 The paper gives no numbers; ours: a 2 cm wide painted strip (no collision), left_right from
 y = −0.3 to 0.3 m at x = 0, forward_backward from x = −0.25 to 0.15 m at y = 0 (the Panda's
@@ -15,6 +20,8 @@ does not decide the stroke.
 """
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -47,6 +54,7 @@ class LineTracker:
         resolution: float = 0.01,
         end_zone: float = 0.05,
         window: float = 0.01,
+        touchdown_s: float = 0.5,
     ):
         self.start = np.asarray(start, dtype=float)
         self.end = np.asarray(end, dtype=float)
@@ -56,12 +64,15 @@ class LineTracker:
         self.min_force = min_force
         self.end_zone = end_zone
         self.window = window
+        self.touchdown_s = touchdown_s
         self.length = float(np.linalg.norm(self.end - self.start))
         self.axis = (self.end - self.start) / self.length
         self.covered = np.zeros(max(1, round(self.length / resolution)), dtype=bool)
         self.passes = 0
         self._last_end = -1
         self._forces: list[float] = []
+        self._after_touchdown: list[float] = []
+        self._first_press: float | None = None
         self._speeds: list[float] = []
         self._previous: tuple[float, np.ndarray] | None = None
         self._window_start: float | None = None
@@ -82,7 +93,8 @@ class LineTracker:
         self.covered[:] = False
         self.passes = 0
         self._last_end = -1
-        self._forces, self._speeds = [], []
+        self._forces, self._after_touchdown, self._speeds = [], [], []
+        self._first_press = None
         self._previous = None
         self._window_start, self._impulse, self._steps = None, 0.0, 0
 
@@ -110,6 +122,10 @@ class LineTracker:
         pressing = force >= self.min_force
         if pressing:
             self._forces.append(force)
+            if self._first_press is None:
+                self._first_press = time
+            if time - self._first_press >= self.touchdown_s:
+                self._after_touchdown.append(force)
         if not (on_line and pressing):
             self._previous = None
             return
@@ -128,12 +144,15 @@ class LineTracker:
         return float(self.covered.mean())
 
     def summary(self) -> dict:
-        """Coverage, passes, along-line speed (mean, sd) and normal-force consistency."""
+        """Coverage, passes, along-line speed (mean, sd) and normal-force consistency, with and
+        without the touchdown."""
         out: dict = {"coverage": self.coverage, "passes": self.passes}
         if len(self._speeds) > 1:
             out["speed_mean_m_s"], out["speed_sd_m_s"] = mean_sd(self._speeds)
         if len(self._forces) > 1:
             out["force"] = force_consistency(self._forces)
+        if len(self._after_touchdown) > 1:
+            out["force_after_touchdown"] = force_consistency(self._after_touchdown)
         return out
 
 
@@ -160,6 +179,11 @@ class TableMopping(TaskBase):
         self.table_friction = table_friction
         self.coverage_threshold = coverage_threshold
         self.line = LineTracker(*LINES[direction])
+
+    def brief(self) -> SimpleNamespace:
+        facts = super().brief()
+        facts.line = SimpleNamespace(start=self.line.start.copy(), end=self.line.end.copy())
+        return facts
 
     def build(self, scene: mujoco.MjSpec, rng: np.random.Generator) -> None:
         table = scene.geom(TABLE)
