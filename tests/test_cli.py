@@ -116,9 +116,28 @@ def test_user_errors_are_one_line_and_bugs_keep_their_traceback(capsys):
         run_verb(bug, argparse.Namespace())
 
 
+def test_joint_copy_leader_from_the_command_line():
+    ran = acef("teleop", "--leader-type", "joint-copy", "--seconds", "0.5")
+    assert ran.returncode == 0, ran.stderr
+    assert "ticks in" in ran.stdout
+    refused = acef("teleop", "--leader-type", "joint-copy", "--feedback", "on", "--seconds", "1")
+    assert refused.returncode == 2 and "no motors to render force" in refused.stderr
+    assert "Traceback" not in refused.stderr
+
+
+def test_experiment_report_needs_saved_results(tmp_path):
+    missing = acef("experiment", "report")
+    assert missing.returncode == 2 and "--results DIR" in missing.stderr
+    empty = acef("experiment", "report", "--results", str(tmp_path))
+    assert empty.returncode == 2 and "no experiment results" in empty.stderr
+    both = acef("experiment", "stacking", "--trials", "3", "--paper")
+    assert both.returncode == 2 and "not allowed with" in both.stderr
+
+
 def test_cli_defaults_are_the_librarys():
     """Each option that stands for a library parameter defaults to that parameter's default."""
     pytest.importorskip("torch")
+    from acef.experiments import ablation, collection, dragging, mopping, stacking
     from acef.experiments.imitation import run_imitation_experiment
     from acef.learn import evaluate, train
     from acef.record.session import record_sim
@@ -141,6 +160,12 @@ def test_cli_defaults_are_the_librarys():
         (parsed("record", "--out", "d"), defaults(record_sim),
          {"rate": "rate_hz", "seed": "seed", "velocity_term": "velocity_term"}),
         (parsed("teleop"), defaults(run_teleop), {"rate": "rate_hz", "imu": "imu_port"}),
+        (parsed("experiment", "ablation"), defaults(ablation.run_ablation),
+         {"trials": "trials", "seed": "seed"}),
+        *[(parsed("experiment", m.__name__.rsplit(".", 1)[1]),
+           defaults(getattr(m, f"run_{m.__name__.rsplit('.', 1)[1]}")),
+           {"trials": "trials", "seed": "seed", "jobs": "jobs"})
+          for m in (stacking, dragging, mopping, collection)],
     ]
     for cli, library, names in pairs:
         for option, parameter in names.items():

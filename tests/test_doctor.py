@@ -160,8 +160,15 @@ def test_every_command_a_message_suggests_parses_with_the_real_parser(tmp_path) 
     with pytest.raises(CalibrationError) as err:
         other.check_spec(LeaderArm().spec)
     texts.append(str(err.value))
+    from acef.devices.replica_hw import open_replica
+    from acef.robots import get_spec
+
+    with pytest.raises(CalibrationError) as err:  # a joint-copy leader's missing calibration
+        open_replica("/dev/ttyUSB0", get_spec("panda"), calibration_path=tmp_path / "no.json")
+    texts.append(str(err.value))
     commands = [c for t in texts for c in _suggested_commands(t)]
-    assert len(commands) >= 6, commands
+    assert len(commands) >= 7, commands
+    assert any("--leader-type joint-copy --robot panda" in c for c in commands)
     parser = build_parser()
     for command in commands:
         parser.parse_args(shlex.split(command)[1:])  # SystemExit(2) on an unknown flag

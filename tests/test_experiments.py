@@ -39,3 +39,5 @@ def test_ablation_runs_and_prints_ours_beside_the_paper():
     text = format_markdown(result)
     assert "[0.758]" in text and "Parameters:" in text
     assert text.count("the simulation") == len(METRICS)
+    assert len(result["comparisons"]) == 3 * len(METRICS)  # the paper's best vs each other
+    assert {c["verdict"] for c in result["comparisons"]} == {"inconclusive"}  # N = 1

@@ -1,63 +1,147 @@
-"""Task experiments (Tables II and III): each runs at N=1 (trials capped short here), returns
-every condition × metric with the paper's figures and an agreement line, and reproduces."""
+"""Task experiments (Tables II and III): the device × feedback design, paired seeds,
+intervals, paired differences and verdicts; outputs (JSON, markdown, PNG) and the README
+table generated from them. Runs are N = 2 with short caps (simulated s) here."""
 
 from __future__ import annotations
 
+import json
 import logging
 
 import numpy as np
 import pytest
 
 from acef.experiments import collection, dragging, mopping, stacking
+from acef.experiments.report import BEGIN, END, load, readme_table, save, update_readme
+from acef.experiments.task_tables import Comparison, Metric, compare, design
+from acef.metrics.intervals import VERDICTS
 
 logging.getLogger("acef.teleop").setLevel(logging.ERROR)
 
 EXPERIMENTS = {
-    "stacking": (stacking.run_stacking, stacking.format_markdown, stacking, 4.0),
-    "dragging": (dragging.run_dragging, dragging.format_markdown, dragging, 12.0),
-    "mopping": (mopping.run_mopping, mopping.format_markdown, mopping, 4.0),
-    "collection": (collection.run_collection, collection.format_markdown, collection, 6.0),
+    "stacking": (stacking, 4.0),
+    "dragging": (dragging, 10.0),
+    "mopping": (mopping, 4.0),
+    "collection": (collection, 4.0),
 }
+GELLO_ROWS = {"stacking": "joint_copy_off", "dragging": "joint_copy_off_lit",
+              "mopping": "joint_copy_off_left_right"}
+
+
+@pytest.fixture(scope="module")
+def results() -> dict[str, dict]:
+    return {name: module.__dict__[f"run_{name}"](trials=2, seed=0, max_seconds=cap)
+            for name, (module, cap) in EXPERIMENTS.items()}
 
 
 @pytest.mark.parametrize("name", list(EXPERIMENTS))
-def test_experiment_runs_at_n1_with_every_cell(name):
-    run, fmt, module, cap = EXPERIMENTS[name]
-    result = run(trials=1, seed=0, max_seconds=cap)
-    assert set(result) >= {"table", "paper", "agreement", "params", "conditions", "trials",
-                           "seed", "robot", "baseline_note", "trials_detail"}
+def test_every_condition_and_metric_has_an_interval_and_every_comparison_a_verdict(
+        results, name):
+    module, cap = EXPERIMENTS[name]
+    result = results[name]
     assert set(result["table"]) == {c.key for c in module.CONDITIONS}
-    for row in result["table"].values():
+    for key, row in result["table"].items():
         assert set(row) == {m.key for m in module.METRICS}
-        for cell in row.values():
-            assert set(cell) == {"mean", "sd", "n"}
-    assert result["agreement"] and all("agrees" in a for a in result["agreement"])
-    text = fmt(result)
-    assert "GELLO" in text and "ACE-F" in text
-    for a in result["agreement"]:
-        assert ("DISAGREES" in text) or a["agrees"]
+        for metric in module.METRICS:
+            cell = row[metric.key]
+            assert cell["method"] == ("wilson" if metric.rate else "bootstrap")
+            assert cell["n"] in (0, 1, 2)
+        assert len(result["trials_detail"][key]) == 2
+        assert [r["seed"] for r in result["trials_detail"][key]] == [0, 1]  # paired
+    for c in result["comparisons"]:
+        assert c["difference"]["method"] == "paired bootstrap"
+        assert c["verdict"] in (*VERDICTS, None)
+        assert (c["verdict"] is None) == (c["paper_difference"] is None)
     assert result["params"]["max_seconds"] == cap
+    json.dumps(result, allow_nan=False)  # every trial, strict JSON (no NaN)
+    text = module.format_markdown(result)
+    assert "ACE-F" in text and "Verdict" in text and "Wall time" in text
 
 
-def test_agreement_says_when_the_simulation_disagrees():
-    from acef.experiments.task_tables import agreement, agreement_line
+@pytest.mark.parametrize("name", list(GELLO_ROWS))
+def test_the_joint_copy_condition_stands_where_the_paper_had_gello(results, name):
+    result = results[name]
+    row = GELLO_ROWS[name]
+    assert result["design"][row]["device"] == "joint_copy"
+    assert result["design"][row]["feedback"] is False
+    assert row in result["paper"]  # the paper's GELLO figures sit beside it
+    assert {r["device"] for r in result["trials_detail"][row]} == {"joint_copy"}
+    effects = {c["effect"].split(":")[0] for c in result["comparisons"]}
+    assert effects == {"paper's comparison", "feedback", "device"}
 
-    a = agreement("Time", (10.0, 5.0), (7.0, 9.0), "min", ("ACE-F", "baseline"))
-    assert not a["agrees"] and a["better_here"] == "baseline"
-    assert "DISAGREES" in agreement_line(a)
-    b = agreement("Success", (100.0, 50.0), (90.0, 70.0), "max", ("ACE-F", "baseline"))
-    assert b["agrees"] and "DISAGREES" not in agreement_line(b)
+
+def test_design_has_no_feedback_cell_for_a_device_without_motors():
+    cells = {(c.device, c.feedback) for c in design("box_stacking")}
+    assert cells == {("acef", True), ("acef", False), ("joint_copy", False)}
+    assert {c.senses for c in design("box_stacking") if not c.feedback} == {"vision"}
 
 
-def test_experiment_is_reproducible_with_a_seed():
-    def once() -> dict:
-        result = dragging.run_dragging(trials=1, seed=3, max_seconds=12.0)
-        result["params"].pop("wall_seconds")
+def test_collection_runs_stack_on_the_xarm7_as_in_the_paper(results):
+    rows = results["collection"]["trials_detail"]
+    assert {r["robot"] for r in rows["stack_acef_on"]} == {"xarm7"}
+    assert {r["robot"] for r in rows["wipe_acef_off"]} == {"panda"}
+    assert all(r["failure"] is None or isinstance(r["failure"], str)
+               for rs in rows.values() for r in rs)
+
+
+def test_mopping_pools_the_ratio_per_condition(results):
+    result = results["mopping"]
+    for key, rows in result["trials_detail"].items():
+        pooled = result["pooled"]["values"][key]["max_over_mean"]
+        forces = [r["force"] for r in rows if r.get("force")]
+        if not forces:
+            continue
+        mean = sum(f["mean_N"] * f["n"] for f in forces) / sum(f["n"] for f in forces)
+        assert pooled == pytest.approx(max(f["max_N"] for f in forces) / mean)
+
+
+def _verdict(treatment: list[float], baseline: list[float], paper: tuple[float, float]) -> str:
+    results = {"a": [{"x": v} for v in treatment], "b": [{"x": v} for v in baseline]}
+    rows = compare(results, [Metric("x", "X", "min")], {"a": {"x": (paper[0], None)},
+                                                        "b": {"x": (paper[1], None)}},
+                   [Comparison("a", "b", "paper's comparison", ("a", "b"))],
+                   {"a": "A", "b": "B"})
+    return rows[0]["verdict"]
+
+
+def test_a_verdict_is_inconclusive_when_the_paired_interval_spans_zero():
+    rng = np.random.default_rng(0)
+    base = list(rng.normal(10.0, 1.0, 12))
+    lower = [b - 2.0 + rng.normal(0, 0.3) for b in base]  # clearly lower on every pair
+    mixed = [b + rng.normal(0, 1.0) for b in base]  # differences on both sides of zero
+    assert _verdict(lower, base, (5.0, 9.0)) == "agrees"  # the paper: lower too
+    assert _verdict(lower, base, (9.0, 5.0)) == "disagrees"
+    assert _verdict(mixed, base, (5.0, 9.0)) == "inconclusive"
+    assert _verdict(lower[:1], base[:1], (5.0, 9.0)) == "inconclusive"  # one pair: no spread
+
+
+def test_outputs_and_the_readme_table_are_generated_from_the_runs(results, tmp_path):
+    for name, (module, _) in EXPERIMENTS.items():
+        paths = save(results[name], module.format_markdown(results[name]), tmp_path)
+        assert [p.name for p in paths] == [f"{name}.json", f"{name}.md", f"{name}.png"]
+        assert paths[2].stat().st_size > 10_000
+    loaded = load(tmp_path)
+    assert [r["experiment"] for r in loaded] == ["stacking", "dragging", "mopping",
+                                                  "collection"]
+    table = readme_table(loaded, "docs/experiments")
+    for name, result in results.items():
+        verdicts = [c["verdict"] for c in result["comparisons"]
+                    if c["effect"].startswith("paper's") and c["verdict"]]
+        row = next(line for line in table.splitlines() if f"`{name}`" in line)
+        assert all(v in row for v in verdicts) and f"| {result['trials']} |" in row
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# x\n\n{BEGIN}\nold, typed\n{END}\n\nafter\n")
+    update_readme(readme, table)
+    text = readme.read_text()
+    assert "old, typed" not in text and table in text and text.endswith("after\n")
+
+
+def test_trials_do_not_depend_on_how_many_processes_run_them():
+    def once(jobs: int) -> dict:
+        result = dragging.run_dragging(trials=1, seed=3, max_seconds=6.0, jobs=jobs)
         for rows in result["trials_detail"].values():
             for row in rows:
                 row.pop("loop")  # wall-clock figures
-        return result
+                row.pop("wall_s")
+        return result["trials_detail"]
 
-    first, second = once(), once()
-    assert first["trials_detail"] == second["trials_detail"]
-    np.testing.assert_equal(first["table"], second["table"])
+    assert once(1) == once(2)

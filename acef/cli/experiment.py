@@ -1,4 +1,4 @@
-"""`acef experiment NAME`: the paper's experiments with simulated operators."""
+"""`acef experiment NAME`: the paper's experiments with simulated operators; `report`."""
 
 from __future__ import annotations
 
@@ -6,14 +6,16 @@ import argparse
 import importlib
 
 from acef.cli.options import add_json, add_robot, given, print_json
+from acef.experiments import DEFAULT_TRIALS, PAPER_TRIALS
 
 EXPERIMENTS = {
     "ablation": "Table I: four velocity terms x four stability metrics",
-    "stacking": "Table II: box stacking, feedback on vs off",
-    "dragging": "Table II: box dragging",
-    "mopping": "Table II: table mopping, both directions",
-    "collection": "Table III: data collection",
+    "stacking": "Table II: box stacking, device x feedback",
+    "dragging": "Table II: box dragging, device x feedback x lights",
+    "mopping": "Table II: table mopping, device x feedback x direction",
+    "collection": "Table III: data collection, feedback on vs off",
     "imitation": "Table III: policies trained on demonstrations with and without feedback",
+    "report": "the README's experiment table, from the results saved with --results",
 }
 
 
@@ -23,9 +25,20 @@ def register(verbs: argparse._SubParsersAction) -> None:
         description="; ".join(f"{k}: {v}" for k, v in EXPERIMENTS.items()))
     experiment.add_argument("name", choices=list(EXPERIMENTS))
     add_robot(experiment, default=None)
-    experiment.add_argument("--trials", type=int,
-                            help="simulated operators per condition (default: the experiment's)")
+    size = experiment.add_mutually_exclusive_group()
+    size.add_argument("--trials", type=int, default=DEFAULT_TRIALS,
+                      help="paired trials per condition")
+    size.add_argument("--paper", action="store_true",
+                      help=f"the paper-sized run: {PAPER_TRIALS} trials per condition")
     experiment.add_argument("--seed", type=int, default=0)
+    experiment.add_argument("--jobs", type=int, default=1,
+                            help="trials run in this many processes (results do not change)")
+    experiment.add_argument("--max-seconds", type=float,
+                            help="cap on each trial (simulated s; default: the experiment's)")
+    experiment.add_argument("--results",
+                            help="write NAME.json (every trial), NAME.md and NAME.png here; "
+                                 "for `report`: where to read them")
+    experiment.add_argument("--readme", help="report: put the table into this README")
     add_json(experiment)
     experiment.add_argument("--demos", type=int, default=50, help="imitation: demos per arm")
     experiment.add_argument("--steps", type=int, default=2000, help="imitation: train steps")
@@ -36,6 +49,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
 
 
 def _experiment(args: argparse.Namespace) -> int:
+    from acef.errors import InputError
+
     if args.name == "imitation":
         from acef.cli.learn import learn_package
 
@@ -53,11 +68,42 @@ def _experiment(args: argparse.Namespace) -> int:
             for note in result["notes"]:
                 print(f"- {note}")
         return 0
+    if args.name == "report":
+        return _report(args)
+    if args.trials < 1 or args.jobs < 1:
+        raise InputError("--trials and --jobs must be at least 1")
     module = importlib.import_module(f"acef.experiments.{args.name}")
-    result = getattr(module, f"run_{args.name}")(seed=args.seed,
-                                                 **given(args, "trials", "robot"))
+    options = given(args, "robot")
+    if args.name != "ablation":  # the ablation runs one scripted session per trial
+        options.update(given(args, "max_seconds"), jobs=args.jobs)
+    result = getattr(module, f"run_{args.name}")(
+        trials=PAPER_TRIALS if args.paper else args.trials, seed=args.seed, **options)
+    text = module.format_markdown(result)
+    if args.results:
+        import sys
+
+        from acef.experiments.report import save
+
+        for path in save(result, text, args.results):
+            print(f"wrote {path}", file=sys.stderr)
     if args.json:
         print_json(result)
     else:
-        print(module.format_markdown(result))
+        print(text)
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from acef.errors import InputError
+    from acef.experiments.report import load, readme_table, update_readme
+
+    if not args.results:
+        raise InputError("acef experiment report needs --results DIR (where the runs were "
+                         "saved with `acef experiment NAME --results DIR`)")
+    table = readme_table(load(args.results), args.results)
+    if args.readme:
+        update_readme(args.readme, table)
+        print(f"updated {args.readme}")
+    else:
+        print(table)
     return 0

@@ -8,12 +8,15 @@ from a seeded generator; every velocity term sees the same trials. The metrics a
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from acef.experiments import DEFAULT_TRIALS
 from acef.feedback.factor import VELOCITY_TERMS
 from acef.feedback.spring import FeedbackConfig
+from acef.metrics.intervals import mean_interval, paired_difference, verdict
 from acef.metrics.tasks import mean_sd
 from acef.operator.hand import HandImpedance
 from acef.robots.registry import get_spec
@@ -99,7 +102,8 @@ def run_trial(robot: str, term: str, trial: Trial) -> dict:
     return summary["stability"]
 
 
-def run_ablation(robot: str = "panda", trials: int = 3, seed: int = 0) -> dict:
+def run_ablation(robot: str = "panda", trials: int = DEFAULT_TRIALS, seed: int = 0) -> dict:
+    start = time.perf_counter()
     drawn = draw_trials(trials, seed)
     results: dict[str, list[dict]] = {term: [] for term in VELOCITY_TERMS}
     for trial in drawn:
@@ -110,17 +114,49 @@ def run_ablation(robot: str = "panda", trials: int = 3, seed: int = 0) -> dict:
         for term, rows in results.items()
     }
     return {
+        "experiment": "ablation",
+        "title": "Ablation (Table I)",
         "robot": robot,
         "trials": trials,
         "seed": seed,
-        "table": {
-            term: {key: {"mean": m, "sd": s} for key, (m, s) in row.items()}
+        "conditions": {"abs": "|v|", "v2": "v²", "exp": "exp(v)", "tanh": "tanh(v)"},
+        "metrics": {key: {"title": title, "better": sense, "rate": False, "digits": 3}
+                    for key, title, sense in METRICS},
+        "table": {  # mean ± sd, and the mean's bootstrap interval
+            term: {key: {"mean": m, "sd": s,
+                         **mean_interval([r[key] for r in results[term]], seed).to_dict()}
+                   for key, (m, s) in row.items()}
             for term, row in table.items()
         },
+        "paper": {term: {key: [PAPER_TABLE_I[term][i], None]
+                         for i, (key, _, _) in enumerate(METRICS)} for term in PAPER_TABLE_I},
+        "comparisons": comparisons(results, seed),
         "agreement": agreement(table),
         "params": results["v2"][0]["params"] if results["v2"] else {},
         "trial_parameters": [t.__dict__ for t in drawn],
+        "trials_detail": results,
+        "wall_seconds": round(time.perf_counter() - start, 1),
+        "jobs": 1,
     }
+
+
+def comparisons(results: dict[str, list[dict]], seed: int = 0) -> list[dict]:
+    """Per metric, the paper's best term against each other term on the same sessions: the
+    paired difference, its interval and the verdict against the paper's difference."""
+    out = []
+    for i, (key, title, sense) in enumerate(METRICS):
+        pick = min if sense == "min" else max
+        best = pick(PAPER_TABLE_I, key=lambda t: PAPER_TABLE_I[t][i])
+        for other in (t for t in PAPER_TABLE_I if t != best):
+            diff = paired_difference([r[key] for r in results[best]],
+                                     [r[key] for r in results[other]], seed)
+            paper = PAPER_TABLE_I[best][i] - PAPER_TABLE_I[other][i]
+            out.append({"metric": key, "title": title, "treatment": best, "baseline": other,
+                        "effect": f"paper's comparison: {TERM_LABELS[best]} vs "
+                                  f"{TERM_LABELS[other]}",
+                        "difference": diff.to_dict(), "paper_difference": paper,
+                        "verdict": verdict(diff, paper)})
+    return out
 
 
 def agreement(table: dict[str, dict[str, tuple[float, float]]]) -> dict[str, dict]:
@@ -152,11 +188,18 @@ def format_markdown(result: dict) -> str:
     lines.append("")
     for key, title, _ in METRICS:
         a = result["agreement"][key]
-        verdict = "agrees with" if a["agrees"] else "DISAGREES with"
+        agrees = "agrees with" if a["agrees"] else "DISAGREES with"
         lines.append(
             f"- {title}: best here {TERM_LABELS[a['best_here']]}, paper "
-            f"{TERM_LABELS[a['best_in_paper']]} — the simulation {verdict} the paper."
+            f"{TERM_LABELS[a['best_in_paper']]} — the simulation {agrees} the paper."
         )
+    lines += ["", "Paired differences (same sessions), 95 % bootstrap interval, verdict:"]
+    for c in result["comparisons"]:
+        d = c["difference"]
+        span = ("" if d["low"] is None else f" [{d['low']:.3g}, {d['high']:.3g}]")
+        lines.append(f"- {c['title']}, {c['effect'].split(': ', 1)[1]}: "
+                     f"{d['estimate']:.3g}{span} (paper {c['paper_difference']:+.3g}) — "
+                     f"{c['verdict']}")
     p = result["params"]
     lines.append("")
     lines.append(

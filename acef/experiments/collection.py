@@ -1,54 +1,63 @@
 """The data-collection half of the paper's Table III: success rate and time of demonstrations
-on lift, stack and wipe, with force feedback (force strategy) and without (vision strategy).
+on robosuite's Lift and Wipe (Panda) and Stack (xArm7, as in the paper), with the force cue
+and without, by one simulated operator policy on ACE-F's leader.
 
-The paper collected Stack on an xArm7 and the others on a Panda; here one robot does all
-three (`robot`). A demonstration ends at the task's success or when the operator stops.
+The paper collected these with ACE-F only (no GELLO), so the design is feedback on vs off on
+one device. A demonstration ends at the task's success, at a robosuite termination (Wipe: an
+arm link on the table, a joint within 0.1 rad of its limit), or when the operator stops; each
+failed one says why.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from acef.experiments.task_tables import (
-    Condition,
+    DEFAULT_TRIALS,
+    Comparison,
     Metric,
+    design,
     markdown,
-    run_conditions,
-    summarise,
+    run_experiment,
 )
 
 MAX_SECONDS = 40.0
-TASKS = ("lift", "stack", "wipe")
-CONDITIONS = [
-    Condition(f"{who}_{task}", f"{label} {task.capitalize()}", task, strategy, feedback)
-    for task in TASKS
-    for who, label, strategy, feedback in (
-        ("ff", "FF", "force", True), ("regular", "Regular", "vision", False))
-]
+TITLE = "Data collection (Table III)"
+ROBOTS = {"lift": "panda", "stack": "xarm7", "wipe": "panda"}  # the paper's robot per task
+CONDITIONS = [replace(c, label=f"{task.capitalize()} ({robot}), {c.label}")
+              for task, robot in ROBOTS.items()
+              for c in design(task, devices=("acef",), robot=robot, key_prefix=f"{task}_")]
 METRICS = [
-    Metric("success", "Success Rate (%)", "max"),
-    Metric("time_s", "Avg. Time (s)", "min"),
+    Metric("success", "Success", "max", rate=True),
+    Metric("time_s", "Time (s)", "min"),
 ]
-PAPER = {  # Table III, Data Collection (simulation)
-    "ff_lift": {"success": (96.0, None), "time_s": (7.0, 0.7)},
-    "regular_lift": {"success": (96.0, None), "time_s": (8.9, 1.3)},
-    "ff_stack": {"success": (95.8, None), "time_s": (9.5, 1.0)},
-    "regular_stack": {"success": (72.0, None), "time_s": (9.9, 1.5)},
-    "ff_wipe": {"success": (100.0, None), "time_s": (6.9, 1.8)},
-    "regular_wipe": {"success": (76.0, None), "time_s": (10.1, 3.1)},
+PAPER = {  # Table III, Data Collection (simulation): FF = feedback on, Regular = off
+    f"{task}_acef_{cue}": {"success": (rate, None), "time_s": time}
+    for task, rows in {
+        "lift": {"on": (0.96, (7.0, 0.7)), "off": (0.96, (8.9, 1.3))},
+        "stack": {"on": (0.958, (9.5, 1.0)), "off": (0.72, (9.9, 1.5))},
+        "wipe": {"on": (1.00, (6.9, 1.8)), "off": (0.76, (10.1, 3.1))},
+    }.items()
+    for cue, (rate, time) in rows.items()
 }
+COMPARISONS = [Comparison(f"{t}_acef_on", f"{t}_acef_off", f"feedback: {t}, on vs off",
+                          (f"{t}_acef_on", f"{t}_acef_off")) for t in ROBOTS]
 
 
-def run_collection(trials: int = 3, seed: int = 0, robot: str = "panda",
-        max_seconds: float = MAX_SECONDS) -> dict:
-    """Seeded trials of every condition; `max_seconds` caps each (simulated s)."""
-    results, wall = run_conditions(CONDITIONS, trials, seed, robot, max_seconds)
-    return summarise(
-        "collection", robot, trials, seed, CONDITIONS, METRICS, PAPER, results,
-        [(f"ff_{t}", f"regular_{t}") for t in TASKS],
-        {"tasks": ", ".join(TASKS), "max_seconds": max_seconds,
-         "wall_seconds": round(wall, 1)},
+def run_collection(trials: int = DEFAULT_TRIALS, seed: int = 0, robot: str | None = None,
+                   max_seconds: float = MAX_SECONDS, jobs: int = 1) -> dict:
+    """Seeded, paired trials of every condition; `robot` runs every task on that robot
+    instead of the paper's (None); `max_seconds` caps each (simulated s)."""
+    conditions = CONDITIONS if robot is None else [replace(c, robot=robot) for c in CONDITIONS]
+    return run_experiment(
+        "collection", TITLE, conditions, METRICS, PAPER, COMPARISONS,
+        trials=trials, seed=seed, robot=robot or "per task", max_seconds=max_seconds,
+        jobs=jobs, params={"tasks": ", ".join(f"{t} on {r}" for t, r in ROBOTS.items())
+                           if robot is None else f"lift, stack, wipe on {robot}"},
+        notes="Time is over all demonstrations, failed ones included (capped); robosuite's "
+              "contact settings (elliptic cones, impratio 20).",
     )
 
 
 def format_markdown(result: dict) -> str:
-    return markdown(result, "Data collection (Table III)", METRICS,
-                    "Time is over all demonstrations, failed ones included (capped).")
+    return markdown(result)

@@ -1,56 +1,52 @@
-"""The paper's Virtual Box Dragging Task (Table II): time and success with the lights on and
-off, ACE-F vs the no-feedback baseline, with simulated operators on box_dragging.
+"""The paper's Virtual Box Dragging Task (Table II): time, success and stop distance, on the
+device × feedback × lights design, with one simulated operator policy on box_dragging.
 
-The force operator stops when the felt resistance rises (the block met the hidden ridge); the
-vision operator stops when it sees the block stall. With the lights off the operator keeps
-what it saw before they went out (the block's start), as the paper's users lost vision for
-the latter half of the task.
+The policy drags until a sense says the block is stuck: the felt pull rising (touch, where the
+device renders the cue) or the block seen to stall (sight, while the lights are on); with no
+sense left that could tell, it stops at a guess. In the blind condition the lights go off for
+the latter half of the drag, as in the paper.
 """
 
 from __future__ import annotations
 
 from acef.experiments.task_tables import (
-    Condition,
+    DEFAULT_TRIALS,
     Metric,
+    design,
     markdown,
-    run_conditions,
-    summarise,
+    run_experiment,
+    standard_comparisons,
 )
 
-MAX_SECONDS = 30.0
-CONDITIONS = [
-    Condition("acef_on", "ACE-F, lights on (force strategy)", "box_dragging", "force", True,
-              {"lights_on": True}),
-    Condition("acef_off", "ACE-F, lights off (force strategy)", "box_dragging", "force", True,
-              {"lights_on": False}),
-    Condition("baseline", "No feedback, lights on (vision strategy)", "box_dragging", "vision",
-              False, {"lights_on": True}),
-]
+MAX_SECONDS = 40.0
+TITLE = "Virtual Box Dragging Task (Table II)"
+LIGHTS = {"lit": ("lights on", {"lights_on": True}),
+          "dark": ("lights off for the latter half", {"lights_on": False})}
+CONDITIONS = design("box_dragging", LIGHTS)
 METRICS = [
-    Metric("time_s", "Avg. Time (s)", "min"),
-    Metric("success", "Success Rate (%)", "max"),
-    Metric("stop_distance_m", "Stop distance (m, <0 short of the line)", "max", 3),
+    Metric("time_s", "Time (s)", "min"),
+    Metric("success", "Success", "max", rate=True),
+    Metric("stop_distance_m", "Stop distance (m, < 0 short of the line)", None, digits=4),
 ]
 PAPER = {  # Table II, Virtual Box Dragging Task; the paper gives no stop distances
-    "acef_on": {"time_s": (16.7, 2.5), "success": (100.0, None)},
-    "acef_off": {"time_s": (16.4, 2.5), "success": (94.4, None)},
-    "baseline": {"time_s": (21.9, 4.8), "success": (75.0, None)},
+    "acef_on_lit": {"time_s": (16.7, 2.5), "success": (1.00, None)},
+    "acef_on_dark": {"time_s": (16.4, 2.5), "success": (0.944, None)},
+    "joint_copy_off_lit": {"time_s": (21.9, 4.8), "success": (0.75, None)},
 }
 
 
-def run_dragging(trials: int = 3, seed: int = 0, robot: str = "panda",
-        max_seconds: float = MAX_SECONDS) -> dict:
-    """Seeded trials of every condition; `max_seconds` caps each (simulated s)."""
-    results, wall = run_conditions(CONDITIONS, trials, seed, robot, max_seconds)
-    return summarise(
-        "dragging", robot, trials, seed, CONDITIONS, METRICS, PAPER, results,
-        [("acef_on", "baseline"), ("acef_off", "baseline")],
-        {"task": "box_dragging (1.5 kg block, 1.2 cm hidden ridge)",
-         "max_seconds": max_seconds, "wall_seconds": round(wall, 1)},
+def run_dragging(trials: int = DEFAULT_TRIALS, seed: int = 0, robot: str = "panda",
+                 max_seconds: float = MAX_SECONDS, jobs: int = 1) -> dict:
+    """Seeded, paired trials of every condition; `max_seconds` caps each (simulated s)."""
+    return run_experiment(
+        "dragging", TITLE, CONDITIONS, METRICS, PAPER,
+        standard_comparisons("lit", dark="dark"),
+        trials=trials, seed=seed, robot=robot, max_seconds=max_seconds, jobs=jobs,
+        params={"task": "box_dragging (1.5 kg block, 1.2 cm hidden ridge)"},
+        notes="Success: released, never past the line by more than 2 mm, and within 5 cm of "
+              "it. Stop distance has no better direction by itself (short is safe but fails).",
     )
 
 
 def format_markdown(result: dict) -> str:
-    return markdown(result, "Virtual Box Dragging Task", METRICS,
-                    "Success: released, never past the line by more than 2 mm, and within "
-                    "5 cm of it.")
+    return markdown(result)

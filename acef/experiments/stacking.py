@@ -1,52 +1,52 @@
-"""The paper's Virtual Stacking Task (Table II): time, scale uses and success, ACE-F vs the
-no-feedback baseline, with simulated operators on box_stacking.
+"""The paper's Virtual Stacking Task (Table II): time, scale uses, success and blunders, on the
+device × feedback design, with one simulated operator policy on box_stacking.
 
-The force operator feels each block's weight on the handle and goes to the balance only for
-pairs it cannot tell apart; the vision operator must sort all four on the balance. The task
-counts a scale use each time a block comes to rest on a pan (the paper does not define one).
+The policy sorts the blocks by insertion and settles each comparison by what it knows (with
+touch: the weights it felt, when they differ clearly) or else by a weighing on the balance;
+the task counts a scale use per weighing (a pair on the pans). Nothing fixes how often either
+operator weighs: it follows from the drawn masses, the felt noise and the blocks' order.
 """
 
 from __future__ import annotations
 
 from acef.experiments.task_tables import (
-    Condition,
+    DEFAULT_TRIALS,
     Metric,
+    design,
     markdown,
-    run_conditions,
-    summarise,
+    run_experiment,
+    standard_comparisons,
 )
 
-MAX_SECONDS = 240.0  # simulated seconds per trial before it counts as a failure
-CONDITIONS = [
-    Condition("acef", "ACE-F (feedback on, force strategy)", "box_stacking", "force", True),
-    Condition("baseline", "No feedback (vision strategy)", "box_stacking", "vision", False),
-]
+MAX_SECONDS = 300.0  # simulated seconds per trial before it counts as a failure
+TITLE = "Virtual Stacking Task (Table II)"
+CONDITIONS = design("box_stacking")
 METRICS = [
-    Metric("time_s", "Avg. Time (s)", "min"),
-    Metric("scale_uses", "Avg. Scale Uses", "min"),
-    Metric("success", "Success Rate (%)", "max"),
-    Metric("topples", "Blunders (topples)", "min"),
+    Metric("time_s", "Time (s)", "min"),
+    Metric("scale_uses", "Scale uses", "min"),
+    Metric("success", "Success", "max", rate=True),
+    Metric("topples", "Blunders (topples)", "min", digits=2),
 ]
-# Table II, Virtual Stacking Task: (mean, sd), sd None for a rate; no blunder counts given.
+# Table II, Virtual Stacking Task: (mean, sd), sd None for a rate (as a fraction). The paper's
+# rows are ACE-F (with its cue) and GELLO; it gives no blunder counts.
 PAPER = {
-    "acef": {"time_s": (102.1, 27.2), "scale_uses": (0.7, 0.5), "success": (90.0, None)},
-    "baseline": {"time_s": (187.0, 121.2), "scale_uses": (2.3, 0.7), "success": (70.0, None)},
+    "acef_on": {"time_s": (102.1, 27.2), "scale_uses": (0.7, 0.5), "success": (0.90, None)},
+    "joint_copy_off": {"time_s": (187.0, 121.2), "scale_uses": (2.3, 0.7),
+                       "success": (0.70, None)},
 }
 
 
-def run_stacking(trials: int = 2, seed: int = 0, robot: str = "panda",
-        max_seconds: float = MAX_SECONDS) -> dict:
-    """Seeded trials of every condition; `max_seconds` caps each (simulated s)."""
-    results, wall = run_conditions(CONDITIONS, trials, seed, robot, max_seconds)
-    return summarise(
-        "stacking", robot, trials, seed, CONDITIONS, METRICS, PAPER, results,
-        [("acef", "baseline")],
-        {"task": "box_stacking (4 blocks, 0.1-0.6 kg)", "max_seconds": max_seconds,
-         "wall_seconds": round(wall, 1)},
+def run_stacking(trials: int = DEFAULT_TRIALS, seed: int = 0, robot: str = "panda",
+                 max_seconds: float = MAX_SECONDS, jobs: int = 1) -> dict:
+    """Seeded, paired trials of every condition; `max_seconds` caps each (simulated s)."""
+    return run_experiment(
+        "stacking", TITLE, CONDITIONS, METRICS, PAPER, standard_comparisons(),
+        trials=trials, seed=seed, robot=robot, max_seconds=max_seconds, jobs=jobs,
+        params={"task": "box_stacking (4 blocks, 0.1-0.6 kg)"},
+        notes="A scale use is one weighing (a pair resting on the pans); a blunder a block "
+              "knocked off the tower; time runs to the end of the trial, failed ones included.",
     )
 
 
 def format_markdown(result: dict) -> str:
-    return markdown(result, "Virtual Stacking Task", METRICS,
-                    "A scale use is a block coming to rest on a pan; a blunder a block knocked "
-                    "off the tower.")
+    return markdown(result)

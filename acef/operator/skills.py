@@ -50,6 +50,19 @@ def draw_style(rng: np.random.Generator) -> Style:
     )
 
 
+def travel(op: ReactiveOperator, st: Style, goal: np.ndarray, yaw: float | None = None,
+           label: str = "approach") -> Iterator[None]:
+    """To `goal` over whatever stands between: up (or on) at the higher of the two heights,
+    across, then down, as a person moves over a tower rather than through it."""
+    aim = op.aim()
+    height = max(float(aim[2]), float(goal[2]))
+    if float(np.linalg.norm(goal[:2] - aim[:2])) > 0.02:
+        if height > aim[2] + 0.005:
+            yield from op.go(np.r_[aim[:2], height], st.speed, label=label)
+        yield from op.go(np.r_[goal[:2], height], st.speed, yaw=yaw, label=label)
+    yield from op.go(goal, st.speed, yaw=yaw, label=label)
+
+
 def settle_felt(op: ReactiveOperator, seconds: float = 0.3) -> Iterator[None]:
     """Hold still and return the mean felt force over the second half of `seconds`."""
     op.stop()
@@ -114,7 +127,7 @@ def grasp(op: ReactiveOperator, st: Style, use_touch: bool, body: str, table_z: 
             return False
         centre, yaw = sighting.position, square_yaw(sighting.yaw)
         above = centre + UP * (top + st.hover)
-        yield from op.go(above, st.speed, yaw=yaw, label="approach")
+        yield from travel(op, st, above, yaw)
         if use_touch:
             contact = yield from feel_down(op, st, table_z - 0.03)
             if contact is not None:
@@ -138,7 +151,7 @@ def release(op: ReactiveOperator, st: Style, use_touch: bool, centre: np.ndarray
             half: float) -> Iterator[None]:
     """Set the held object down with its centre at the seen `centre`, let go and rise."""
     above = centre + UP * (half + st.hover)
-    yield from op.go(above, st.speed, label="carry")
+    yield from travel(op, st, above, label="carry")
     if use_touch:
         yield from feel_down(op, st, float(centre[2]) - 0.03)
     else:

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from acef.operator.reactive import ReactiveOperator
-from acef.operator.skills import UP, grasp, release, settle_felt
+from acef.operator.skills import UP, grasp, release, settle_felt, travel
 from acef.operator.strategies.base import Strategy
 
 WEIGH_HOLD_S = 1.0  # holding a lifted block still before judging its weight
@@ -48,8 +48,7 @@ class BoxStackingStrategy(Strategy):
         felt: dict[str, tuple[float, float]] = {}
         for block in self.task.blocks:
             position, yaw = self.spots[block]
-            yield from op.go(position + UP * (self.half + st.hover), st.speed, yaw=yaw,
-                             label="approach")
+            yield from travel(op, st, position + UP * (self.half + st.hover), yaw)
             tare = (yield from settle_felt(op))[2]
             yield from self._pick(block)
             op.label = "weigh"

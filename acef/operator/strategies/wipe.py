@@ -1,4 +1,4 @@
-"""robosuite's Wipe: press along the seen markers until none is left (three passes at most).
+"""robosuite's Wipe: press along the seen markers until none is left (five passes at most).
 
 With touch the person regulates the felt pressure; by sight it presses to a chosen depth, and
 deeper on each pass where it sees dirt left.
@@ -15,7 +15,7 @@ from acef.operator.skills import press_along
 from acef.operator.strategies.base import Strategy
 from acef.operator.strategies.table_mopping import VISION_PRESS_M
 
-PASSES = 3
+PASSES = 5  # a person keeps going while dirt is left, within reason
 DEEPER_M = 0.004  # dirt was left: press this much harder on the next pass
 
 
