@@ -22,8 +22,8 @@ from acef.devices.replica_hw import open_replica
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.leader.replica import ReplicaChain, ReplicaKinematics, SimulatedReplica, replica_model
-from acef.robots import get_spec
-from acef.robots.model import TCP_SITE, compile_arm
+from acef.robots import builtin_robots, get_spec
+from acef.robots.model import TCP_SITE, RobotIndex, compile_arm
 from acef.sim.builder import ScriptedPlan, TaskOperator, build_sim_teleop
 from acef.sim.session import run_teleop
 from acef.sim.trial import run_trial
@@ -82,20 +82,25 @@ def write_calibration(path: Path) -> Path:
     return path
 
 
-def test_replica_kinematics_are_the_robots_scaled():
-    model = replica_model(PANDA)
+@pytest.mark.parametrize("robot", builtin_robots())
+def test_replica_kinematics_are_the_robots_scaled(robot):
+    spec = get_spec(robot)
+    model = replica_model(spec)
     kinematics = ReplicaKinematics(model)
-    arm = compile_arm(PANDA)
+    arm = compile_arm(spec)
     data = mujoco.MjData(arm)
+    index = RobotIndex.find(arm, spec)
     rng = np.random.default_rng(0)
-    low, high = model.jnt_range[:, 0], model.jnt_range[:, 1]
-    np.testing.assert_allclose(low, arm.jnt_range[:7, 0])  # the robot's limits
+    assert model.nq == spec.dof and model.nu == 0 and model.ngeom == 0  # passive, no parts
+    low, high = np.clip(model.jnt_range[:, 0], -3, 3), np.clip(model.jnt_range[:, 1], -3, 3)
     for _ in range(5):
         q = rng.uniform(low, high)
-        data.qpos[:7] = q
+        data.qpos[index.qpos] = q
         mujoco.mj_kinematics(arm, data)
-        handle, _ = kinematics.handle_pose(q)
-        np.testing.assert_allclose(handle, 2 / 3 * data.site_xpos[arm.site(TCP_SITE).id],
+        handle, rotation = kinematics.handle_pose(q)
+        tcp = data.site_xpos[arm.site(TCP_SITE).id]
+        np.testing.assert_allclose(handle, 2 / 3 * tcp, atol=1e-9)
+        np.testing.assert_allclose(rotation, data.site_xmat[arm.site(TCP_SITE).id].reshape(3, 3),
                                    atol=1e-9)
 
 

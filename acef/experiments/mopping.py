@@ -76,7 +76,7 @@ def run_mopping(trials: int = DEFAULT_TRIALS, seed: int = 0, robot: str = "panda
     """Seeded, paired trials of every condition; `max_seconds` caps each (simulated s)."""
     return run_experiment(
         "mopping", TITLE, CONDITIONS, METRICS, PAPER,
-        [c for d in DIRECTIONS for c in standard_comparisons(d)],
+        [c for d, (label, _) in DIRECTIONS.items() for c in standard_comparisons(d, what=label)],
         trials=trials, seed=seed, robot=robot, max_seconds=max_seconds, jobs=jobs,
         stop_on_success=False, flatten=_flatten, pool=pool,
         params={"task": "table_mopping (one stroke each way)", "touchdown_s": 0.5},

@@ -97,21 +97,21 @@ class Comparison:
     paper: tuple[str, str] | None
 
 
-def standard_comparisons(suffix: str = "", dark: str | None = None) -> list[Comparison]:
-    """The paper's comparison (ACE-F with feedback vs GELLO) and its two parts; the parts are
-    judged against the paper's direction too, since the paper credits both the device (IK:
-    no configuration to watch) and the cue (an extra sense) for ACE-F's advantage."""
+def standard_comparisons(suffix: str = "", paper: tuple[str, str] | None = None,
+                         what: str = "") -> list[Comparison]:
+    """The paper's comparison (ACE-F with feedback vs GELLO) and its two parts at one level of
+    the task's factor; the parts are judged against the paper's direction too, since the paper
+    credits both the device (IK: no configuration to watch) and the cue (an extra sense) for
+    ACE-F's advantage. `paper` names the paper's rows where they are not this level's."""
     s = f"_{suffix}" if suffix else ""
     on, off, jc = f"acef_on{s}", f"acef_off{s}", f"joint_copy_off{s}"
-    paper = (on, jc)
-    out = [Comparison(on, jc, "paper's comparison: ACE-F with feedback vs joint-copy", paper),
-           Comparison(on, off, "feedback: ACE-F on vs off", paper),
-           Comparison(off, jc, "device: ACE-F vs joint-copy, both without feedback", paper)]
-    if dark is not None:
-        d = f"acef_on_{dark}"
-        out.insert(1, Comparison(d, jc, "paper's comparison: ACE-F in the dark vs joint-copy "
-                                        "with the lights on", (d, jc)))
-    return out
+    rows = paper or (on, jc)
+    where = f" ({what})" if what else ""
+    return [Comparison(on, jc, f"paper's comparison: ACE-F with feedback vs joint-copy{where}",
+                       rows),
+            Comparison(on, off, f"feedback: ACE-F on vs off{where}", rows),
+            Comparison(off, jc, f"device: ACE-F vs joint-copy, both without feedback{where}",
+                       rows)]
 
 
 __all__ = ["DEFAULT_TRIALS", "PAPER_TRIALS", "Comparison", "Condition", "Metric", "design",
