@@ -38,18 +38,37 @@ class Sighting:
 
 
 @dataclass(frozen=True)
-class View:
-    """One snapshot of what the cameras show, in the robot's base frame (true values).
+class Shown:
+    """Named things in a camera view: `index` (name → row, the same for every view of a
+    scene), their positions (robot base frame), whether each is drawn now, and per row an
+    extra (a body's yaw, a geom's owner body)."""
 
-    `bodies`: name → (position, yaw) of each body with a drawn, opaque geom; `geoms`: name →
-    (position, owner body) of each named drawn geom; `readouts`: displayed values (e.g. a
-    balance's tilt); `tool`: the robot's tool centre. All empty (and `tool` None) in the dark.
-    """
+    index: dict[str, int]
+    positions: np.ndarray
+    shown: np.ndarray
+    extra: list = field(default_factory=list)
+
+    def get(self, name: str) -> tuple[np.ndarray, object] | None:
+        row = self.index.get(name)
+        if row is None or not self.shown[row]:
+            return None
+        return self.positions[row], self.extra[row]
+
+
+NOTHING = Shown({}, np.zeros((0, 3)), np.zeros(0, dtype=bool))
+
+
+@dataclass(frozen=True)
+class View:
+    """One snapshot of what the cameras show, in the robot's base frame (true values):
+    `bodies` (yaw as the extra), named `geoms` (owner body as the extra), `readouts` (values
+    displayed in the scene, e.g. a balance's tilt) and the robot's `tool`. In the dark
+    nothing is shown and `tool` is None."""
 
     time: float
     lit: bool
-    bodies: dict[str, tuple[np.ndarray, float]] = field(default_factory=dict)
-    geoms: dict[str, tuple[np.ndarray, str]] = field(default_factory=dict)
+    bodies: Shown = NOTHING
+    geoms: Shown = NOTHING
     readouts: dict[str, float] = field(default_factory=dict)
     tool: np.ndarray | None = None
 
@@ -70,19 +89,22 @@ class Vision:
         self._bias: dict[str, tuple[np.ndarray, float]] = {}
         self.view = View(0.0, lit=False)
         self._last_seen: dict[str, tuple[np.ndarray, float]] = {}
+        self._remembered = View(0.0, lit=False)
 
     def observe(self, view: View) -> None:
-        """A new snapshot from the cameras; lit bodies are remembered as last seen."""
+        """A new snapshot from the cameras; what a lit view shows is remembered as last seen."""
+        if self.view.lit and not view.lit:
+            b = self.view.bodies  # the lights went out: keep the last lit view's bodies
+            self._last_seen.update({n: (b.positions[r].copy(), b.extra[r])
+                                    for n, r in b.index.items() if b.shown[r]})
         self.view = view
-        if view.lit:
-            self._last_seen.update(view.bodies)
 
     @property
     def lit(self) -> bool:
         return self.view.lit
 
     def sees(self, body: str) -> bool:
-        return body in self.view.bodies
+        return self.view.bodies.get(body) is not None
 
     def _bias_of(self, name: str) -> tuple[np.ndarray, float]:
         """The person's persistent misjudgement of `name` (a body or a feature)."""
@@ -95,7 +117,7 @@ class Vision:
     def _perceive(self, name: str, position: np.ndarray, yaw: float) -> Sighting:
         offset, yaw_error = self._bias_of(name)
         jitter = self.rng.normal(0.0, self.noise.jitter, 3)
-        return Sighting(position + offset + jitter, yaw + yaw_error)
+        return Sighting(position + offset + jitter, float(yaw) + yaw_error)
 
     def look(self, body: str) -> Sighting | None:
         """Where `body` seems to be now, or where it was last seen, or None."""
@@ -121,7 +143,7 @@ class Vision:
         if seen is None:
             return None
         position, body = seen
-        return position + self._bias_of(body)[0]
+        return position + self._bias_of(str(body))[0]
 
     def surface_height(self, world_z: float, name: str = "table") -> float:
         """The seen height (robot base frame) of a still surface at `world_z` (known from the
