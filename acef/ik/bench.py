@@ -1,14 +1,17 @@
 """`acef bench ik`: the augmented IK against a plain mink solve, on the same trajectory.
 
 The trajectory is a long loop of TCP poses (the FK of a smooth joint-space loop around home, so
-every pose is reachable), sampled at 500 Hz; both solvers run it from home in the same
-process, so their times compare directly.
+every pose is reachable), sampled at 500 Hz. Three solvers run it from home in the same
+process, interleaved sample by sample: the augmented IK with acef's bounded DAQP step (what
+the loop uses), the same augmented IK through mink's `solve_ik` and qpsolvers (the same QP,
+so the difference is the solver path alone), and a plain mink FrameTask with the same limits
+(the baseline: what the extra tasks cost).
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mink
 import mujoco
@@ -20,6 +23,7 @@ from acef.robots.registry import builtin_robots, get_spec
 
 RATE_HZ = 500.0
 LOOP_PERIOD_S = 10.0
+MINK_SOLVER = "daqp"  # through qpsolvers, as `mink.solve_ik` is used
 
 
 @dataclass(frozen=True)
@@ -78,7 +82,7 @@ class PlainIK:
         self.task = mink.FrameTask(TCP_SITE, "site", position_cost=ik.config.position_cost,
                                    orientation_cost=ik.config.orientation_cost)
         self.limits = ik.limits[:2]
-        self.solver = ik.config.solver
+        self.solver = MINK_SOLVER
         self.damping = ik.config.damping
         self._target = mink.SE3.identity()
 
@@ -107,19 +111,22 @@ def _errors(solver: AugmentedIK | PlainIK, p: np.ndarray, q: np.ndarray) -> tupl
 
 
 def bench_robot(name: str, seconds: float = 10.0, config: IKConfig | None = None) -> dict:
-    """Both solvers step the same trajectory, interleaved sample by sample, so that a change
-    in machine load hits both alike and their ratio stays meaningful."""
+    """The solvers step the same trajectory, interleaved sample by sample, so that a change
+    in machine load hits all alike and their ratios stay meaningful."""
     spec = get_spec(name)
+    config = config or IKConfig()
     ik = AugmentedIK(spec, config)
+    through_mink = AugmentedIK(spec, replace(config, solver=MINK_SOLVER))
     plain = PlainIK(ik)
     traj = reachable_loop(ik, seconds, RATE_HZ)
-    ik.reset(spec.home)
-    plain.reset(spec.home)
+    solvers = (ik, plain, through_mink)
+    for solver in solvers:
+        solver.reset(spec.home)
     n = len(traj.positions)
-    times = np.empty((2, n))
-    worst = np.zeros((2, 2))
+    times = np.empty((len(solvers), n))
+    worst = np.zeros((len(solvers), 2))
     for i, (p, q) in enumerate(zip(traj.positions, traj.quats, strict=True)):
-        for k, solver in enumerate((ik, plain)):
+        for k, solver in enumerate(solvers):
             start = time.perf_counter()
             solver.step(p, q, traj.dt)
             times[k, i] = time.perf_counter() - start
@@ -140,6 +147,9 @@ def bench_robot(name: str, seconds: float = 10.0, config: IKConfig | None = None
         "baseline_max_pos_err_mm": float(worst[1, 0] * 1e3),
         "baseline_max_rot_err_deg": float(np.degrees(worst[1, 1])),
         "ratio": float(median[0] / median[1]),
+        "mink_qpsolvers_median_us": float(median[2]),
+        "mink_qpsolvers_p99_us": float(p99[2]),
+        "solver_speedup": float(median[2] / median[0]),
         "tasks": [type(t).__name__ for t in ik.tasks],
     }
 
@@ -150,16 +160,20 @@ def bench_ik(robots: list[str] | None = None, seconds: float = 10.0) -> list[dic
 
 def format_table(rows: list[dict]) -> str:
     header = (
-        f"{'robot':<9}{'dof':>4}{'median µs':>11}{'p99 µs':>9}{'plain µs':>10}{'ratio':>7}"
-        f"{'max mm':>8}{'max °':>7}"
+        f"{'robot':<9}{'dof':>4}{'median µs':>11}{'p99 µs':>9}{'via mink':>10}{'speedup':>9}"
+        f"{'plain µs':>10}{'ratio':>7}{'max mm':>8}{'max °':>7}"
     )
     lines = [header, "-" * len(header)]
     for r in rows:
         lines.append(
             f"{r['robot']:<9}{r['dof']:>4}{r['median_us']:>11.1f}{r['p99_us']:>9.1f}"
+            f"{r['mink_qpsolvers_median_us']:>10.1f}{r['solver_speedup']:>9.2f}"
             f"{r['baseline_median_us']:>10.1f}{r['ratio']:>7.2f}{r['max_pos_err_mm']:>8.2f}"
             f"{r['max_rot_err_deg']:>7.2f}"
         )
+    lines.append("median/p99: augmented IK, bounded DAQP step; via mink: the same QP through "
+                 "mink.solve_ik + qpsolvers; plain: a mink FrameTask alone; ratio = "
+                 "augmented / plain")
     lines.append(f"{len(rows[0]['tasks']) if rows else 0} tasks max; trajectory at "
                  f"{RATE_HZ:.0f} Hz, {rows[0]['samples'] if rows else 0} samples per robot")
     return "\n".join(lines)
