@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
+import ast
+import inspect
+import itertools
 import json
+import os
 import re
 import shlex
 import time
@@ -14,6 +19,7 @@ import pytest
 from acef.devices import doctor
 from acef.devices.calibration import LeaderCalibration
 from acef.devices.dynamixel import DynamixelEmulator
+from acef.devices.dynamixel.bus import USB_SERIAL_SYSFS_ENV
 from acef.devices.imu.emulator import Wt901Emulator
 from acef.devices.leader_plant import LeaderPlant
 from acef.leader import LeaderArm
@@ -69,6 +75,21 @@ def test_motors_at_another_baud_rate_are_found_with_a_fix() -> None:
     assert c["leader motors"].data["baud"] == 1_000_000
     assert "Baud Rate (address 8)" in c["leader motors"].fix
     assert "leader loop rate" in c
+
+
+def test_a_slow_latency_timer_fails_with_the_file_to_fix(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    with DynamixelEmulator((1, 2, 3)) as emu:
+        timer = tmp_path / os.path.basename(os.path.realpath(emu.port)) / "latency_timer"
+        timer.parent.mkdir()
+        timer.write_text("16\n")
+        monkeypatch.setenv(USB_SERIAL_SYSFS_ENV, str(tmp_path))
+        c = _by_name(doctor.check_leader(emu.port, rate_seconds=0.1))
+    latency = c["leader latency timer"]
+    assert latency.status == "fail" and latency.data == {"latency_ms": 16}
+    assert latency.fix.startswith(f"echo 1 | sudo tee {timer} ")
+    assert c["leader motors"].status == "ok"  # found despite the slow replies
 
 
 def test_a_missing_motor_fails_with_a_fix() -> None:
@@ -164,4 +185,140 @@ def test_every_command_a_message_suggests_parses_with_the_real_parser(tmp_path) 
     assert len(commands) >= 6, commands
     parser = build_parser()
     for command in commands:
+        parser.parse_args(shlex.split(command)[1:])  # SystemExit(2) on an unknown flag
+
+
+# ------------------------------------------------------------------ commands in the source
+_HOLE = "\x00"  # marks an f-string placeholder: \x00<its index>\x00
+_QUOTED = re.compile(r"`(acef [^`]*)`|'(acef [^']*)'")
+_BUILT = re.compile(r"`\x00(\d+)\x00`")  # all placeholder: f"`{calibrate_command(port)}`"
+
+
+def _string_literals(tree: ast.AST) -> list[tuple[int, str, list[ast.expr], bool]]:
+    """(line, text, placeholder expressions, is a docstring) of every string literal; an
+    f-string's placeholders are holes in its text, its parts are not listed on their own."""
+    docstrings = {
+        id(node.body[0].value) for node in ast.walk(tree)
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+        and node.body and isinstance(node.body[0], ast.Expr)
+        and isinstance(node.body[0].value, ast.Constant)
+    }
+    parts = {id(v) for n in ast.walk(tree) if isinstance(n, ast.JoinedStr) for v in n.values}
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in parts:
+            found.append((node.lineno, node.value, [], id(node) in docstrings))
+        elif isinstance(node, ast.JoinedStr):
+            text, holes = "", []
+            for v in node.values:
+                if isinstance(v, ast.FormattedValue):
+                    text += f"{_HOLE}{len(holes)}{_HOLE}"
+                    holes.append(v.value)
+                else:
+                    assert isinstance(v, ast.Constant)
+                    text += v.value
+            found.append((node.lineno, text, holes, False))
+    return found
+
+
+def _with_placeholders(text: str, holes: list[ast.expr]) -> str:
+    """The text as written in the source, ``{expression}`` for each hole."""
+    return re.sub(f"{_HOLE}(\\d+){_HOLE}", lambda m: f"{{{ast.unparse(holes[int(m[1])])}}}",
+                  text)
+
+
+def _verb_parser(parser: argparse.ArgumentParser,
+                 words: list[str]) -> tuple[argparse.ArgumentParser, int]:
+    """The (sub)parser the leading verbs select, and how many words they took."""
+    used = 0
+    while used < len(words):
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subs or words[used] not in subs[0].choices:
+            break
+        parser, used = subs[0].choices[words[used]], used + 1
+    return parser, used
+
+
+def _fill_holes(parser: argparse.ArgumentParser, words: list[str]) -> list[str]:
+    """Plausible values for placeholders: after an option, one it accepts (its first choice,
+    a number for a number); elsewhere a word."""
+    sub, _ = _verb_parser(parser, words)
+    filled = []
+    for k, word in enumerate(words):
+        if _HOLE in word:
+            option = sub._option_string_actions.get(words[k - 1]) if k else None
+            if option is not None and option.choices:
+                value = str(next(iter(option.choices)))
+            elif option is not None and option.type in (int, float):
+                value = "1"
+            else:
+                value = "x"
+            word = re.sub(f"{_HOLE}\\d+{_HOLE}", value, word)
+        filled.append(word)
+    return filled
+
+
+def test_every_command_quoted_in_the_source_parses_with_the_real_parser() -> None:
+    """Each `acef …` command quoted (backticks or single quotes) in a string literal of acef's
+    source, f-strings included, parses; a quoted `{…_command(…)}` must be a builder of
+    `acef.devices.commands` (tested below). A docstring's commands are usage, often without
+    their required arguments: their verbs and option names must exist."""
+    from acef.cli.main import build_parser
+    from acef.devices import commands as builders
+
+    parser = build_parser()
+    root = Path(builders.__file__).parents[1]
+    checked, built, bad = 0, 0, []
+    for path in sorted(root.rglob("*.py")):
+        for line, text, holes, is_doc in _string_literals(ast.parse(path.read_text("utf-8"))):
+            where = f"{path.relative_to(root.parent)}:{line}"
+            for index in _BUILT.findall(text):
+                call = holes[int(index)]
+                if not isinstance(call, ast.Call) or not ast.unparse(call.func).endswith(
+                        "_command"):
+                    continue  # a name in backticks, not a command
+                if not callable(getattr(builders, ast.unparse(call.func), None)):
+                    bad.append(f"{where}: `{{{ast.unparse(call)}}}` is not a builder of "
+                               "acef.devices.commands")
+                built += 1
+            for quoted in _QUOTED.finditer(text):
+                words = _fill_holes(parser, shlex.split(quoted.group(1) or quoted.group(2))[1:])
+                shown = _with_placeholders(quoted.group(0), holes)
+                checked += 1
+                if is_doc:
+                    sub, used = _verb_parser(parser, words)
+                    unknown = [w.split("=")[0] for w in words[used:] if w.startswith("-")
+                               and w.split("=")[0] not in sub._option_string_actions]
+                    if unknown:
+                        bad.append(f"{where}: {shown}: no option {unknown}")
+                    continue
+                try:
+                    parser.parse_args(words)
+                except SystemExit:
+                    bad.append(f"{where}: {shown} does not parse as {words}")
+    assert not bad, "\n".join(bad)
+    assert checked >= 20 and built >= 8, (checked, built)  # the scan does see the source
+
+
+def test_every_command_builder_output_parses_with_the_real_parser() -> None:
+    """Each builder in `acef.devices.commands`, with each combination of its options."""
+    from acef.cli.main import build_parser
+    from acef.devices import commands as builders
+    from acef.devices.imu import READERS
+
+    sample = {"port": ["/dev/ttyUSB0", "/dev/serial/by-id/usb-FTDI x"],
+              "leader": ["/dev/ttyUSB0"], "imu": ["/dev/ttyACM0"], "imu_kind": sorted(READERS)}
+    parser = build_parser()
+    functions = [f for _, f in inspect.getmembers(builders, inspect.isfunction)
+                 if f.__module__ == builders.__name__]
+    assert len(functions) >= 2
+    commands = []
+    for function in functions:
+        names = list(inspect.signature(function).parameters)
+        for n in range(len(names) + 1):
+            for chosen in itertools.combinations(names, n):
+                for values in itertools.product(*(sample[name] for name in chosen)):
+                    commands.append(function(**dict(zip(chosen, values, strict=True))))
+    for command in commands:
+        assert command.startswith("acef "), command
         parser.parse_args(shlex.split(command)[1:])  # SystemExit(2) on an unknown flag

@@ -6,11 +6,13 @@ import os
 import signal
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from acef.devices.dynamixel.bus import (
+    USB_SERIAL_SYSFS_ENV,
     BusError,
     BusFault,
     DynamixelBus,
@@ -219,6 +221,34 @@ def test_missing_port_names_itself() -> None:
 def test_latency_timer_check_on_a_pty(emu: DynamixelEmulator) -> None:
     info = check_latency_timer(emu.port)
     assert info.ok and info.latency_ms is None
+
+
+def _latency_timer(root: Path, port: str, value: str) -> Path:
+    """A sysfs tree of our own: the adapter behind ``port`` has this latency timer."""
+    timer = root / os.path.basename(os.path.realpath(port)) / "latency_timer"
+    timer.parent.mkdir(parents=True, exist_ok=True)
+    timer.write_text(value)
+    return timer
+
+
+def test_a_slow_latency_timer_is_refused_or_warned_about(
+    emu: DynamixelEmulator, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv(USB_SERIAL_SYSFS_ENV, str(tmp_path))
+    timer = _latency_timer(tmp_path, emu.port, "16\n")
+    info = check_latency_timer(emu.port)
+    assert (info.latency_ms, info.ok) == (16, False)
+    assert "\n" not in info.message and f"`echo 1 | sudo tee {timer}`" in info.message
+    with pytest.raises(BusError, match="USB latency timer is 16 ms"):
+        DynamixelBus(emu.port, IDS, install_signal_handlers=False).connect()
+    assert emu.packets_received == 0
+    with (pytest.warns(RuntimeWarning, match="16 ms"),
+          DynamixelBus(emu.port, IDS, install_signal_handlers=False,
+                       latency_policy="warn") as bus):
+        assert bus.latency is not None and bus.latency.latency_ms == 16
+        bus.configure()  # works, with reply timeouts sized for the 16 ms timer
+    _latency_timer(tmp_path, emu.port, "1\n")
+    assert check_latency_timer(emu.port).ok
 
 
 def test_exit_paths_turn_torque_off(emu: DynamixelEmulator) -> None:

@@ -277,3 +277,16 @@ def test_wrong_sensor_kind_is_reported_as_unframed_bytes() -> None:
         pytest.raises(ImuStaleError, match="never form a wt901 frame"),
     ):
         imu.wait_for_sample(0.15)
+
+
+@pytest.mark.parametrize("kind", EMULATORS)
+def test_a_slow_start_holds_the_first_sample_back_from_the_open(kind: str) -> None:
+    with EMULATORS[kind](constant(Q_FIXED), rate_hz=200, start_delay_s=0.4) as emu:
+        time.sleep(0.1)
+        assert emu.opened_at is None  # nobody opened the port yet
+        with open_imu(kind, emu.port, **reader_kw(kind)) as imu:
+            assert wait_until(lambda: emu.opened_at is not None, timeout=1.0)
+            with pytest.raises(ImuStaleError, match="no valid sample"):
+                imu.wait_for_sample(0.1)
+            first = imu.wait_for_sample(2.0)
+    assert quat.angle_between(tuple(first.quat), Q_FIXED) < QUANT[kind]

@@ -28,7 +28,12 @@ import numpy as np
 from acef.devices.calibration import CalibrationError, load_calibration
 from acef.devices.commands import calibrate_command, doctor_command
 from acef.devices.dynamixel import control_table as ct
-from acef.devices.dynamixel.bus import BusError, DynamixelBus, check_latency_timer
+from acef.devices.dynamixel.bus import (
+    BusError,
+    DynamixelBus,
+    check_latency_timer,
+    latency_timer_path,
+)
 
 Status = Literal["ok", "warn", "fail"]
 
@@ -263,7 +268,6 @@ def check_leader(port: str, ids: Sequence[int] = (1, 2, 3), baud: int = 4_000_00
                       f"({_port_listing()}), or plug in the U2D2 and check `dmesg | tail`")]
     checks = [Check("leader port", "ok", port)]
     info = check_latency_timer(port)
-    dev = os.path.basename(os.path.realpath(port))
     if info.latency_ms is None:
         checks.append(Check("leader latency timer", "ok", info.message))
     elif info.ok:
@@ -273,7 +277,7 @@ def check_leader(port: str, ids: Sequence[int] = (1, 2, 3), baud: int = 4_000_00
         checks.append(Check(
             "leader latency timer", "fail",
             f"{info.latency_ms} ms: caps the loop near {1000.0 / info.latency_ms:.0f} Hz",
-            f"echo 1 | sudo tee /sys/bus/usb-serial/devices/{dev}/latency_timer  (to keep it "
+            f"echo 1 | sudo tee {latency_timer_path(port)}  (to keep it "
             f"across replugs: add the udev rule '{_LATENCY_UDEV}' to "
             "/etc/udev/rules.d/99-acef-ftdi.rules)",
             {"latency_ms": info.latency_ms}))

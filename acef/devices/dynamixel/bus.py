@@ -119,13 +119,25 @@ class BusStats:
     watchdog_checks: int = 0
 
 
-def check_latency_timer(port: str) -> LatencyInfo:
-    """Read ``/sys/bus/usb-serial/devices/<tty>/latency_timer`` for the device behind ``port``.
+USB_SERIAL_SYSFS_ENV = "ACEF_USB_SERIAL_SYSFS"
+"""Environment variable naming the sysfs root of USB serial devices (default
+``/sys/bus/usb-serial/devices``): tests point it at a tree of their own to play a slow adapter."""
 
-    The FTDI default of 16 ms holds every reply back and caps the loop near 60 Hz.
+
+def latency_timer_path(port: str) -> str:
+    """The latency timer file of the adapter behind ``port``: ``<root>/<tty>/latency_timer``,
+    where the root is ``$ACEF_USB_SERIAL_SYSFS`` (read now) or ``/sys/bus/usb-serial/devices``."""
+    root = os.environ.get(USB_SERIAL_SYSFS_ENV) or "/sys/bus/usb-serial/devices"
+    return os.path.join(root, os.path.basename(os.path.realpath(port)), "latency_timer")
+
+
+def check_latency_timer(port: str) -> LatencyInfo:
+    """Read the adapter's latency timer (`latency_timer_path`) for the device behind ``port``.
+
+    The FTDI default of 16 ms holds every reply back and caps the loop near 60 Hz. The message
+    is one line that names the fix.
     """
-    dev = os.path.basename(os.path.realpath(port))
-    path = f"/sys/bus/usb-serial/devices/{dev}/latency_timer"
+    path = latency_timer_path(port)
     try:
         with open(path) as f:
             value = int(f.read().strip())
@@ -137,8 +149,8 @@ def check_latency_timer(port: str) -> LatencyInfo:
         value,
         False,
         f"{port}: USB latency timer is {value} ms, which caps the loop near "
-        f"{1000.0 / (2 * value):.0f}-{1000.0 / value:.0f} Hz; fix it with:\n"
-        f"  echo 1 | sudo tee {path}",
+        f"{1000.0 / (2 * value):.0f}-{1000.0 / value:.0f} Hz; fix it with "
+        f"`echo 1 | sudo tee {path}`",
     )
 
 

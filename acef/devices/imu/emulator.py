@@ -9,15 +9,21 @@ sensor frame), so the data are mutually consistent.
 Faults are drawn per frame with a seeded RNG, at most one per frame and followed by at least two
 clean frames (one to resync on, one whose header confirms it), so each injected fault shows up
 separately in a reader's reject counts (compare with ``injected``).
+
+A slow start (``start_delay_s``) holds the first orientation back until that long after the
+host first opened the port, as a board that the adapter's DTR line resets on open would, or a
+fusion that has not converged yet: what a teleop session must wait for before it arms motors.
 """
 
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import random
 import select
 import struct
+import termios
 import threading
 import time
 import tty
@@ -125,7 +131,11 @@ def body_rate(source: OrientationSource, t: float, h: float = 1e-3) -> tuple[flo
 
 
 class PtyEmulator:
-    """Base: a pty pair, a worker thread, fault bookkeeping, pause/resume."""
+    """Base: a pty pair, a worker thread, fault bookkeeping, pause/resume, a slow start.
+
+    ``start_delay_s``: no orientation until this long after ``opened_at``, when the host was
+    first seen opening the port (0: from the start, whether or not a host is there).
+    """
 
     supported_faults: ClassVar[frozenset[str]] = frozenset()
 
@@ -134,11 +144,16 @@ class PtyEmulator:
         source: OrientationSource = slow_rotation,
         rate_hz: float = 100.0,
         faults: Faults | None = None,
+        start_delay_s: float = 0.0,
     ) -> None:
         if rate_hz <= 0:
             raise ValueError("rate_hz must be positive")
+        if start_delay_s < 0:
+            raise ValueError("start_delay_s must be ≥ 0")
         self.source = source
         self.rate_hz = rate_hz
+        self.start_delay_s = start_delay_s
+        self.opened_at: float | None = None  # time.monotonic() when the host opened the port
         self._faults = _FaultPicker(faults or Faults(), self.supported_faults)
         self._master = self._slave = -1
         self._port = ""
@@ -213,6 +228,16 @@ class PtyEmulator:
         """Source time: seconds since start."""
         return time.monotonic() - self._t0
 
+    def _host_opened(self) -> None:
+        if self.opened_at is None:
+            self.opened_at = time.monotonic()
+
+    def _starting(self) -> bool:
+        """True during the slow start: before the host opened the port, or too soon after."""
+        if not self.start_delay_s:
+            return False
+        return self.opened_at is None or time.monotonic() - self.opened_at < self.start_delay_s
+
     def _orientation(self, t: float, fault: str | None) -> quat.Quat:
         if fault == "nan":
             return _NAN_Q
@@ -246,15 +271,43 @@ class PtyEmulator:
 
 
 class _Streamer(PtyEmulator):
-    """Emulators that transmit on their own at ``rate_hz``."""
+    """Emulators that transmit on their own at ``rate_hz``.
+
+    With a slow start the master is in pty packet mode, where the input flush that every serial
+    open does (pyserial's, then the reader's) reads as a TIOCPKT_FLUSHREAD status byte: that is
+    the host opening the port.
+    """
 
     keep_min: ClassVar[int]
+
+    def start(self, paused: bool = False) -> Self:
+        if self._thread is None and self.start_delay_s:
+            super().start(paused=True)  # silent until packet mode is on
+            fcntl.ioctl(self._master, termios.TIOCPKT, struct.pack("i", 1))
+            if not paused:
+                self.resume()
+            return self
+        return super().start(paused)
+
+    def _watch_host(self) -> None:
+        """Drain what the host sent (packet mode: a status byte first) and note its open."""
+        while True:
+            try:
+                packet = os.read(self._master, 4096)
+            except (BlockingIOError, OSError):
+                return
+            if not packet:
+                return
+            if packet[0] & termios.TIOCPKT_FLUSHREAD:
+                self._host_opened()
 
     def _run(self) -> None:
         period = 1.0 / self.rate_hz
         next_t = time.monotonic()
         while not self._stop.is_set():
-            if not self._paused.is_set():
+            if self.start_delay_s:
+                self._watch_host()
+            if not self._paused.is_set() and not self._starting():
                 self._write(self._tick(self.now()))
             next_t += period
             delay = next_t - time.monotonic()
@@ -279,8 +332,9 @@ class Wt901Emulator(_Streamer):
         rate_hz: float = 100.0,
         faults: Faults | None = None,
         kinds: Sequence[int] = (wt901.ACCEL, wt901.GYRO, wt901.ANGLE, wt901.QUAT),
+        start_delay_s: float = 0.0,
     ) -> None:
-        super().__init__(source, rate_hz, faults)
+        super().__init__(source, rate_hz, faults, start_delay_s)
         self.kinds = tuple(kinds)
 
     def _tick(self, t: float) -> bytes:
@@ -315,8 +369,9 @@ class Bno08xRvcEmulator(_Streamer):
         source: OrientationSource = slow_rotation,
         rate_hz: float = 100.0,
         faults: Faults | None = None,
+        start_delay_s: float = 0.0,
     ) -> None:
-        super().__init__(source, rate_hz, faults)
+        super().__init__(source, rate_hz, faults, start_delay_s)
         self._index = 0
 
     def _tick(self, t: float) -> bytes:
@@ -344,7 +399,9 @@ class Bno055Emulator(PtyEmulator):
     """BNO055 answering UART register reads and writes; fusion data only in a fusion mode.
 
     Data are encoded in the default units (UNIT_SEL = 0); ``rate_hz`` is the fusion rate at
-    which the data registers change. ``calib`` is what CALIB_STAT reads. Injected garbage
+    which the data registers change. ``calib`` is what CALIB_STAT reads. The host opens the port
+    (for ``start_delay_s``) with its first request; until the delay is over the data registers
+    read zero, as before the fusion's first output. Injected garbage
     avoids the reply start bytes: in a protocol without checksum, noise holding ``EE 07`` *is* a
     valid reply, and the faults would no longer be attributable one by one.
     """
@@ -358,8 +415,9 @@ class Bno055Emulator(PtyEmulator):
         rate_hz: float = 100.0,
         faults: Faults | None = None,
         calib: int = 0xFF,
+        start_delay_s: float = 0.0,
     ) -> None:
-        super().__init__(source, rate_hz, faults)
+        super().__init__(source, rate_hz, faults, start_delay_s)
         self.regs = bytearray(0x80)
         self.regs[bno055.Reg.CHIP_ID : bno055.Reg.GYR_ID + 1] = bytes([0xA0, 0xFB, 0x32, 0x0F])
         self.regs[bno055.Reg.CALIB_STAT] = calib
@@ -374,6 +432,7 @@ class Bno055Emulator(PtyEmulator):
                 data = os.read(self._master, 4096)
             except (BlockingIOError, OSError):
                 continue
+            self._host_opened()
             if self._paused.is_set():
                 continue  # silent: requests are swallowed unanswered
             self._rx += data
@@ -425,7 +484,7 @@ class Bno055Emulator(PtyEmulator):
         fault = self._faults.pick(nan_ok=covers_quat)
         if fault == "error_reply":
             return bno055.encode_status(bno055.Status.BUS_OVER_RUN_ERROR)
-        if self.regs[bno055.Reg.OPR_MODE] & 0x0F >= bno055.Mode.IMU:
+        if self.regs[bno055.Reg.OPR_MODE] & 0x0F >= bno055.Mode.IMU and not self._starting():
             self._update_data(fault)
         reply = bno055.encode_read_reply(bytes(self.regs[reg : reg + length]))
         return self._apply(reply, fault, 2)
