@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 from collections.abc import Callable, Sequence
 
 from acef.cli import bench, data, demo, experiment, hardware, learn, robots, teleop
@@ -29,8 +30,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    """Warnings for the user (a slow USB adapter accepted) as one line, not a source dump."""
+    return f"acef: warning: {message}\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering, before mujoco loads GL
+    warnings.formatwarning = _one_line_warning
     args = build_parser().parse_args(argv)
     return run_verb(args.run, args)
 
