@@ -30,7 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+def _one_line_warning(message: Warning | str, category: type[Warning], filename: str,
+                      lineno: int, line: str | None = None) -> str:
     """Warnings for the user (a slow USB adapter accepted) as one line, not a source dump."""
     return f"acef: warning: {message}\n"
 
