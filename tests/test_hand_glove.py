@@ -74,10 +74,10 @@ def test_bad_packets_are_counted_by_reason_and_never_published(glove) -> None:
         GloveReject.MALFORMED: [b"\xff\xfe not json", b"[1, 2, 3]"],
         GloveReject.SCHEMA: [
             encode_packet(2.0, missing),
-            encode_packet(2.0, wrong_len),  # joint count changed since the first packet
             json.dumps({"t": True, "fingers": hand(0.1)}).encode(),
             json.dumps({"t": 2.0, "fingers": hand(0.1) | {"ring": ["a", 1, 2]}}).encode(),
         ],
+        GloveReject.JOINT_COUNT: [encode_packet(2.0, wrong_len)],  # changed since the first
         GloveReject.NONFINITE: [
             encode_packet(2.0, hand(0.1) | {"thumb": [math.nan, 0.0]}),
             b'{"t": Infinity, "fingers": {}}'.replace(b"{}", json.dumps(hand(0.1)).encode()),
@@ -92,6 +92,7 @@ def test_bad_packets_are_counted_by_reason_and_never_published(glove) -> None:
     assert {r: g.rejected[r] for r in bad} == {r: len(p) for r, p in bad.items()}
     assert g.packets_ok == 1
     assert np.allclose(g.latest().fingers["index"], 0.6)  # still the one good packet
+    assert "finger 'index' now sends 2 joint angles instead of 3" in g.problem
     send(g, tx, encode_packet(-5.0, hand(0.0)))  # far back in time: the sender restarted
     settle(g, 2 + sum(map(len, bad.values())))
     assert g.packets_ok == 2 and g.latest().t_device == -5.0

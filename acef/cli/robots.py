@@ -27,7 +27,7 @@ def _robots(args: argparse.Namespace) -> int:
             "model_source": spec.model,
             "model_path": str(resolve_model_path(spec.model, spec.source.parent)),
             "ee_frame": spec.ee_frame,
-            "gripper": spec.gripper.model if spec.gripper else None,
+            "gripper": spec.end_effector.model if spec.end_effector else None,
             "elbow_joint": spec.elbow_joint,
             "base_yaw_offset": AugmentedIK(spec).yaw_offset if args.json else None,
             "description": spec.description,

@@ -127,31 +127,86 @@ def _site_in_body(arm: mujoco.MjSpec, site: str, body: str) -> tuple[np.ndarray,
     return pos, quat
 
 
-def _attach_gripper(arm: mujoco.MjSpec, spec: RobotSpec) -> None:
-    gripper_spec = spec.gripper
-    assert gripper_spec is not None
-    gripper = _load(resolve_model_path(gripper_spec.model, spec.source.parent))
-    if gripper.body(gripper_spec.root_body) is None:
+def _attach_end_effector(arm: mujoco.MjSpec, spec: RobotSpec) -> None:
+    """The gripper or hand model, its root body attached to the EE body (names prefixed)."""
+    tool = spec.end_effector
+    assert tool is not None
+    kind = "hand" if spec.hand is not None else "gripper"
+    model = _load(resolve_model_path(tool.model, spec.source.parent))
+    if model.body(tool.root_body) is None:
         raise SpecError(
-            f"{spec.source}: gripper body '{gripper_spec.root_body}' is not in "
-            f"{gripper_spec.model}; valid bodies: {_names(gripper.bodies)}"
+            f"{spec.source}: {kind} body '{tool.root_body}' is not in "
+            f"{tool.model}; valid bodies: {_names(model.bodies)}"
         )
-    if gripper.site(gripper_spec.tcp_site) is None:
+    if model.site(tool.tcp_site) is None:
         raise SpecError(
-            f"{spec.source}: gripper site '{gripper_spec.tcp_site}' is not in "
-            f"{gripper_spec.model}; valid sites: {_names(gripper.sites)}"
+            f"{spec.source}: {kind} site '{tool.tcp_site}' is not in "
+            f"{tool.model}; valid sites: {_names(model.sites)}"
         )
-    arm.body(spec.ee_frame).add_frame().attach_body(
-        gripper.body(gripper_spec.root_body), GRIPPER_PREFIX, ""
-    )
+    if spec.hand is not None:
+        _check_hand(spec, model)
+    frame = arm.body(spec.ee_frame).add_frame(quat=list(tool.mount_quat))
+    frame.attach_body(model.body(tool.root_body), GRIPPER_PREFIX, "")
+
+
+def _check_hand(spec: RobotSpec, hand_model: mujoco.MjSpec) -> None:
+    """Every joint the hand spec names is a hinge of the hand model with a position actuator,
+    and every coupling keeps its joint inside that joint's range."""
+    hand = spec.hand
+    assert hand is not None
+    hinges = [j.name for j in hand_model.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE]
+    for joint in hand.joints:
+        if joint not in hinges:
+            raise SpecError(
+                f"{spec.source}: hand joint '{joint}' is not in {hand.model}; valid hand "
+                f"joints: {hinges}"
+            )
+        if _position_actuator(hand_model, joint) is None:
+            raise SpecError(
+                f"{spec.source}: hand joint '{joint}' has no position actuator in {hand.model}; "
+                "list only actuated joints (or coupled ones) in [hand.fingers]"
+            )
+    model = hand_model.copy().compile()
+    for name, finger in hand.fingers.items():
+        driver = model.joint(finger.flexion).range
+        for joint, ratio in finger.coupled:
+            low, high = model.joint(joint).range
+            if ratio * driver[1] > high + 1e-3 or ratio * driver[0] < low - 1e-3:
+                raise SpecError(
+                    f"{spec.source}: [hand.fingers.{name}] coupling {joint} = {ratio:g} · "
+                    f"{finger.flexion} leaves {joint}'s range [{low:g}, {high:g}] rad; use a "
+                    f"ratio of at most {high / driver[1]:.4g}"
+                )
+
+
+def _position_actuator(model: mujoco.MjSpec, joint: str) -> mujoco.MjsActuator | None:
+    for actuator in model.actuators:
+        if actuator.target == joint and int(actuator.trntype) == int(mujoco.mjtTrn.mjTRN_JOINT) \
+                and int(actuator.gaintype) == int(mujoco.mjtGain.mjGAIN_FIXED) \
+                and int(actuator.biastype) == int(mujoco.mjtBias.mjBIAS_AFFINE):
+            return actuator
+    return None
+
+
+def _fix_other_joints(arm: mujoco.MjSpec, spec: RobotSpec) -> None:
+    """Remove every joint that is not an arm joint (a humanoid's legs, waist, head, other arm,
+    its floating base) with its actuators: those bodies are welded at the reference pose."""
+    keep = set(spec.arm_joints)
+    for joint in [j for j in arm.joints if j.name not in keep]:
+        for actuator in [a for a in arm.actuators if a.target == joint.name and joint.name]:
+            arm.delete(actuator)
+        arm.delete(joint)
 
 
 def build_arm(spec: RobotSpec, with_gripper: bool = True) -> mujoco.MjSpec:
-    """The arm's MjSpec with its gripper, a TCP site on the EE body and a motor per arm joint.
+    """The arm's MjSpec with its gripper or hand, a TCP site on the EE body and a motor per arm
+    joint.
 
     Without the gripper (the IK's model) the TCP site stays where the gripper's grip site is.
     """
     arm = _load(resolve_model_path(spec.model, spec.source.parent))
+    if spec.fix_other_joints:
+        _fix_other_joints(arm, spec)
     joints = _names(arm.joints)
     for joint in spec.arm_joints:
         _require(spec, "joint", joint, joints)
@@ -174,10 +229,10 @@ def build_arm(spec: RobotSpec, with_gripper: bool = True) -> mujoco.MjSpec:
             motor.ctrlrange = [-spec.torque_limits[i], spec.torque_limits[i]]
             motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
     tcp_pos, tcp_quat = np.asarray(spec.tcp_offset, dtype=float), np.array([1.0, 0, 0, 0])
-    if spec.gripper is not None:
+    if spec.end_effector is not None:
         with_hand = arm if with_gripper else arm.copy()
-        _attach_gripper(with_hand, spec)
-        grip_site = GRIPPER_PREFIX + spec.gripper.tcp_site
+        _attach_end_effector(with_hand, spec)
+        grip_site = GRIPPER_PREFIX + spec.end_effector.tcp_site
         grip_pos, tcp_quat = _site_in_body(with_hand, grip_site, spec.ee_frame)
         tcp_pos = grip_pos + tcp_pos
     arm.body(spec.ee_frame).add_site(
@@ -205,6 +260,8 @@ class RobotIndex:
     elbow_body: int | None
     gripper_actuators: np.ndarray
     torque_limits: np.ndarray
+    hand_qpos: np.ndarray  # the hand's joints in `HandSpec.joints` order (empty: no hand)
+    hand_actuators: np.ndarray  # the position actuator of each hand joint, same order
 
     @classmethod
     def find(cls, model: mujoco.MjModel, spec: RobotSpec, prefix: str = "") -> RobotIndex:
@@ -223,6 +280,16 @@ class RobotIndex:
         gripper = [
             a for a in range(model.nu) if model.actuator(a).name.startswith(grip_name)
         ]
+        hand_names = [prefix + GRIPPER_PREFIX + j
+                      for j in (spec.hand.joints if spec.hand is not None else ())]
+        hand_joints = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in hand_names]
+        hand_joints = [j for j in hand_joints if j >= 0]  # none in the IK's arm-only model
+        hand_actuators = [
+            next(a for a in range(model.nu)
+                 if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+                 and model.actuator_trnid[a, 0] == j)
+            for j in hand_joints
+        ]
         elbow = None
         if spec.elbow_joint is not None:
             elbow = int(model.jnt_bodyid[model.joint(prefix + spec.elbow_joint).id])
@@ -235,6 +302,8 @@ class RobotIndex:
             elbow_body=elbow,
             gripper_actuators=np.array(gripper, dtype=int),
             torque_limits=np.abs(model.actuator_ctrlrange[arm_acts_arr, 1]).copy(),
+            hand_qpos=np.array([model.jnt_qposadr[j] for j in hand_joints], dtype=int),
+            hand_actuators=np.array(hand_actuators, dtype=int),
         )
 
 
@@ -259,3 +328,14 @@ def compile_arm(spec: RobotSpec, table_height: float | None = None) -> mujoco.Mj
         return arm.compile()
     except ValueError as exc:
         raise SpecError(f"{spec.source}: model {spec.model} does not compile: {exc}") from exc
+
+
+def compile_hand(spec: RobotSpec) -> mujoco.MjModel:
+    """The hand alone (names unprefixed, root at the origin): the model finger retargeting
+    measures the hand's kinematics on."""
+    hand = spec.hand
+    if hand is None:
+        raise SpecError(f"{spec.source}: robot '{spec.name}' has no [hand]")
+    model = _load(resolve_model_path(hand.model, spec.source.parent))
+    _check_hand(spec, model)
+    return model.compile()

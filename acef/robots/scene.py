@@ -164,8 +164,9 @@ def portable_scene_xml(spec: RobotSpec, scene: mujoco.MjSpec) -> str:
     """
     scene = scene.copy()
     robot_dirs = _asset_dirs(resolve_model_path(spec.model, spec.source.parent))
-    gripper_dirs = (_asset_dirs(resolve_model_path(spec.gripper.model, spec.source.parent))
-                    if spec.gripper is not None else None)
+    tool = spec.end_effector
+    gripper_dirs = (_asset_dirs(resolve_model_path(tool.model, spec.source.parent))
+                    if tool is not None else None)
     base = Path(scene.modelfiledir or ".")
     scene_dirs = {"mesh": base / scene.meshdir, "texture": base / scene.texturedir,
                   "hfield": base}

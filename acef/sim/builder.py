@@ -7,7 +7,8 @@ all exercise the real data path without a person or a robot.
 
 The operator is either a `ScriptedPlan` (a fixed path in the robot frame, as in the demo and
 the ablation) or a `TaskOperator` (the task's strategy, with or without the sense of touch).
-Either way it reaches the follower only through the leader's handle, the IMU and the trigger.
+Either way it reaches the follower only through the leader's handle, the IMU and the trigger,
+or, with `hand="glove"` on a robot with a dexterous hand, the glove (`acef.sim.glove`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from acef.robots.scene import build_scene, portable_scene_xml
 from acef.robots.spec import RobotSpec
 from acef.sim.contact import ContactForce
 from acef.sim.follower import SimFollower
+from acef.sim.glove import SimGloveStream, sim_glove_hand
 from acef.sim.rig import SimLeaderRig, SimOperator
 from acef.sim.tasks import TaskBase, make_task
 from acef.teleop.loop import TeleopLoop
@@ -42,6 +44,7 @@ from acef.teleop.loop import TeleopLoop
 LEADER_REACH_FLOOR = 0.03  # the lowest comfortable tip height above the leader's table (m)
 TABLE_MARGIN = 0.08  # how far below the table top the operator must be able to press (m)
 SCALE = 1.5  # leader → robot workspace scale
+HAND_INPUTS = ("trigger", "glove")  # how the operator's hand drives the end effector
 
 RobotWaypoints = list[tuple[float, np.ndarray, str, float]]  # duration, TCP point, label, grip
 Plan = Callable[[np.ndarray, float], RobotWaypoints]  # (home TCP, table top) in the base frame
@@ -89,6 +92,18 @@ class SimTeleop:
     task: TaskBase | None = None
     senses: str | None = None  # the task operator's senses; None for a scripted plan
     model_xml: str | None = None  # with `portable`: the text the follower's model came from
+    glove: SimGloveStream | None = None  # with hand="glove": the person's glove stream
+
+    def close(self) -> None:
+        """Stop the glove stream's reader and emulator (if any)."""
+        if self.glove is not None:
+            self.glove.close()
+
+    def __enter__(self) -> SimTeleop:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     @property
     def duration(self) -> float | None:
@@ -107,9 +122,13 @@ def build_sim_teleop(
     hand: HandImpedance | None = None,
     imu_noise_rad: float = 0.002,
     portable: bool = False,
+    hand_input: str = "trigger",
     **task_kwargs: object,
 ) -> SimTeleop:
     """A seeded simulation: the task draws its instance, the operator its person and noise.
+
+    `hand_input="glove"` drives a dexterous hand from the person's glove (close the returned
+    system, or use it as a context manager, to stop the glove's stream).
 
     With `portable` the follower simulates the model compiled from the scene's portable MJCF
     (`model_xml`), the text a dataset stores, so replays of a recording are exact.
@@ -119,7 +138,13 @@ def build_sim_teleop(
         task = make_task(task, **task_kwargs)
     if isinstance(operator, TaskOperator) and task is None:
         raise InputError("a task operator needs a task; give a ScriptedPlan for free space")
-    task_rng, person_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    if hand_input not in HAND_INPUTS:
+        raise InputError(f"unknown hand input '{hand_input}'; valid: {', '.join(HAND_INPUTS)}")
+    if hand_input == "glove" and spec.hand is None:
+        raise InputError(f"robot '{spec.name}' has no dexterous hand for the glove; use a robot "
+                         "with a [hand] in its spec, e.g. panda-inspire")
+    task_rng, person_rng, glove_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
     scene = build_scene(spec)
     if task is not None:
         task.build(scene, task_rng)
@@ -154,11 +179,15 @@ def build_sim_teleop(
     rig = SimLeaderRig(leader, person)
     imu = SimulatedImu(rig.orientation, lambda: leader.time, noise_rad=imu_noise_rad,
                        seed=imu_seed)
+    glove, stream = (sim_glove_hand(spec, person.grip, lambda: leader.time, glove_rng)
+                     if hand_input == "glove" else (None, None))
     loop = TeleopLoop.anchored(rig, arm, imu, follower, ik, clutch, config,
-                               gripper_input=rig, simulated=[rig])
+                               gripper_input=glove or rig,
+                               simulated=[rig] if stream is None else [rig, stream],
+                               hand_input=glove)
     return SimTeleop(
         loop, rig, person, follower, workspace, ContactForce(follower.model), home_tcp, config,
-        task, operator.senses if isinstance(operator, TaskOperator) else None, model_xml,
+        task, operator.senses if isinstance(operator, TaskOperator) else None, model_xml, stream,
     )
 
 

@@ -7,7 +7,8 @@ import numpy as np
 
 from acef.control.soft import SoftController
 from acef.errors import InputError
-from acef.robots.model import RobotIndex, as_slice
+from acef.retarget.hand import HandMap
+from acef.robots.model import GRIPPER_PREFIX, RobotIndex, as_slice
 from acef.robots.scene import ROBOT_PREFIX, TableLayout, build_scene
 from acef.robots.spec import RobotSpec, SpecError
 
@@ -76,6 +77,9 @@ class SimFollower:
         self._grip_open = np.asarray(spec.gripper.open) if spec.gripper else np.zeros(0)
         self._grip_closed = np.asarray(spec.gripper.closed) if spec.gripper else np.zeros(0)
         self._closure = float("nan")  # the last closure commanded (NaN: none yet)
+        self.hand_map = (HandMap.from_model(spec.hand, self.model, ROBOT_PREFIX + GRIPPER_PREFIX)
+                         if spec.hand is not None else None)
+        self._hand_actuators = as_slice(self.index.hand_actuators)
         self._tcp_jac = np.zeros((3, self.model.nv))
         self.reset()
         check_gain_stability(spec, self.model, self.data, self.index)
@@ -105,12 +109,24 @@ class SimFollower:
     def qd(self) -> np.ndarray:
         return self.data.qvel[self.index.dof].copy()
 
+    @property
+    def hand_q(self) -> np.ndarray:
+        """The hand's joint angles (rad, `HandSpec.joints` order; empty without a hand)."""
+        return self.data.qpos[self.index.hand_qpos].copy()
+
+    def set_hand(self, targets: np.ndarray) -> None:
+        """Hand joint targets (rad, `HandSpec.joints` order) to the hand's position actuators."""
+        self.data.ctrl[self._hand_actuators] = targets
+
     def set_gripper(self, closure: float) -> None:
-        """0 = open, 1 = closed, through the gripper's own actuators."""
+        """0 = open, 1 = closed, through the gripper's own actuators (a hand: along its
+        open→closed path)."""
         if closure == self._closure:
             return
         self._closure = closure
-        if self._grip_open.size:
+        if self.hand_map is not None:
+            self.set_hand(self.hand_map.closure(closure))
+        elif self._grip_open.size:
             closure = min(max(float(closure), 0.0), 1.0)
             ctrl = self._grip_open + closure * (self._grip_closed - self._grip_open)
             self.data.ctrl[self.index.gripper_actuators] = ctrl[: self.index.gripper_actuators.size]

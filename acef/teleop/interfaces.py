@@ -13,7 +13,8 @@ import numpy as np
 
 from acef.leader.reading import LeaderReading
 
-__all__ = ["Follower", "GripperInput", "Leader", "LeaderReading", "OrientationSource"]
+__all__ = ["Follower", "GripperInput", "HandInput", "Leader", "LeaderReading",
+           "OrientationSource"]
 
 
 class Leader(Protocol):
@@ -40,6 +41,18 @@ class GripperInput(Protocol):
     def closure(self) -> float: ...
 
 
+class HandInput(Protocol):
+    """A glove on a dexterous hand: the hand's joint targets (rad, `HandSpec.joints` order).
+
+    A gripper needs only the closure; a hand adds this vector. A stale glove keeps returning
+    the last targets and says so in `telemetry`.
+    """
+
+    def targets(self) -> np.ndarray: ...
+
+    def telemetry(self) -> dict: ...
+
+
 class Follower(Protocol):
     """The robot: joint targets in, state out (sim: SimFollower; real robot: its own servo)."""
 
@@ -50,6 +63,9 @@ class Follower(Protocol):
     ) -> None: ...
 
     def set_gripper(self, closure: float) -> None: ...
+
+    def set_hand(self, targets: np.ndarray) -> None:
+        """Hand joint targets (followers with a dexterous hand)."""
 
     def tcp_position(self) -> np.ndarray: ...
 

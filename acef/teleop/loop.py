@@ -28,7 +28,7 @@ from acef.leader.haptics import HapticRenderer
 from acef.retarget.orientation import OrientationMap
 from acef.retarget.workspace import Clutch
 from acef.teleop.clock import RateClock
-from acef.teleop.interfaces import Follower, GripperInput, Leader, OrientationSource
+from acef.teleop.interfaces import Follower, GripperInput, HandInput, Leader, OrientationSource
 from acef.teleop.telemetry import StageTimes
 
 
@@ -52,6 +52,7 @@ class Tick:
     feedback: FeedbackState
     leader_torque: np.ndarray
     work_s: float
+    hand: np.ndarray | None = None  # the hand's joint targets (a dexterous hand only)
 
 
 class OpenGripper:
@@ -81,6 +82,7 @@ class TeleopLoop:
         gripper_input: GripperInput | None = None,
         simulated: Sequence[Simulated] = (),
         clock: RateClock | None = None,
+        hand_input: HandInput | None = None,
     ):
         self.leader = leader
         self.arm = arm
@@ -92,6 +94,7 @@ class TeleopLoop:
         self.spring = spring
         self.renderer = HapticRenderer(arm)
         self.gripper_input = gripper_input or OpenGripper()
+        self.hand_input = hand_input
         self.simulated = list(simulated)
         self.dt = follower.dt
         self.clock = clock or RateClock(1.0 / self.dt, realtime=False)
@@ -111,6 +114,7 @@ class TeleopLoop:
         feedback: FeedbackConfig | None = None,
         gripper_input: GripperInput | None = None,
         simulated: Sequence[Simulated] = (),
+        hand_input: HandInput | None = None,
     ) -> TeleopLoop:
         """The loop with the IMU's current reading as the robot's home orientation (the
         operator holds the calibration pose at start, so nothing jumps); the clutch's map is
@@ -124,7 +128,7 @@ class TeleopLoop:
         orientation.calibrate(imu.orientation())
         spring = VirtualSpring(feedback or FeedbackConfig(), workspace)
         return cls(leader, arm, imu, follower, ik, clutch, orientation, spring,
-                   gripper_input=gripper_input, simulated=simulated)
+                   gripper_input=gripper_input, simulated=simulated, hand_input=hand_input)
 
     def tick(self) -> Tick:
         t0 = time.perf_counter()
@@ -135,16 +139,21 @@ class TeleopLoop:
         ee_target = self.clutch.target(tip)
         quat_target = self.orientation.target(self.imu.orientation())
         gripper = self.gripper_input.closure()
-        if not (_finite(tip, tip_velocity, quat_target) and math.isfinite(gripper)):
+        hand = self.hand_input.targets() if self.hand_input is not None else None
+        if not (_finite(tip, tip_velocity, quat_target) and math.isfinite(gripper)
+                and (hand is None or _finite(hand))):
             self._stop_on_nonfinite("leader/retarget", {
                 "leader q": reading.q, "leader qd": reading.qd, "orientation": quat_target,
-                "gripper": np.array([gripper])})
+                "gripper": np.array([gripper]), "hand": np.zeros(0) if hand is None else hand})
         t2 = time.perf_counter()
         q_target = self.ik.step(ee_target, quat_target, self.dt)
         if not _finite(q_target):
             self._stop_on_nonfinite("ik", {"q_target": q_target})
         t3 = time.perf_counter()
-        self.follower.set_gripper(gripper)
+        if hand is None:
+            self.follower.set_gripper(gripper)
+        else:
+            self.follower.set_hand(hand)
         qd_target, qdd_target = self.derivatives.update(q_target)
         self.follower.step(q_target, qd_target, qdd_target)
         ee = self.follower.tcp_position()
@@ -169,7 +178,7 @@ class TeleopLoop:
         self.sim_time += self.dt
         return Tick(
             self.sim_time, reading.q, tip, ee_target, quat_target, q_target, gripper, ee,
-            ee_velocity, feedback, tau, t7 - t0,
+            ee_velocity, feedback, tau, t7 - t0, hand,
         )
 
     def _stop_on_nonfinite(self, stage: str, values: dict[str, np.ndarray]) -> None:
@@ -183,6 +192,7 @@ class TeleopLoop:
         return {
             **self.clock.summary(),
             "ik_no_solution_ticks": self.ik.no_solution,
+            **(self.hand_input.telemetry() if self.hand_input is not None else {}),
             "stages": self.times.summary(),
         }
 

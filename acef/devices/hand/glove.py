@@ -10,7 +10,8 @@ finger in ``FINGERS`` order; any vendor bridge that produces ``GloveSample``s fi
 ``t`` is the sender's clock in seconds. Packets that are not such JSON, have missing or extra
 fingers, joint counts that change, non-finite or implausible angles, or a timestamp that goes
 backwards are rejected and counted; a jump back of more than ``restart_after_s`` is taken as a
-sender restart and accepted.
+sender restart and accepted. A changed joint count is also logged once, naming the finger:
+it means another glove (or a reconfigured bridge) is sending, which no calibration fits.
 
 ``GloveInput`` turns samples into a ``HandCommand``: the gripper value is the mean calibrated
 flexion of the chosen fingers, and the full angle vector rides along for dexterous retargeting.
@@ -19,6 +20,7 @@ flexion of the chosen fingers, and the full angle vector rides along for dextero
 from __future__ import annotations
 
 import json
+import logging
 import math
 import socket
 import time
@@ -32,8 +34,9 @@ import numpy as np
 from acef.devices.hand.command import HandCommand
 from acef.devices.stream import BackgroundReader
 from acef.errors import DeviceError, InputError
+from acef.robots.spec import FINGERS
 
-FINGERS = ("thumb", "index", "middle", "ring", "pinky")
+LOG = logging.getLogger(__name__)
 LOOPBACK = "127.0.0.1"
 ROKOKO_PORT = 14043
 MAX_PACKET = 65507
@@ -44,6 +47,7 @@ class GloveReject(StrEnum):
 
     MALFORMED = "malformed"
     SCHEMA = "schema"
+    JOINT_COUNT = "joint_count"
     NONFINITE = "nonfinite"
     RANGE = "range"
     OUT_OF_ORDER = "out_of_order"
@@ -112,7 +116,7 @@ def parse_packet(
         if not isinstance(vals, list) or not vals or not all(_is_number(v) for v in vals):
             return GloveReject.SCHEMA
         if joints is not None and len(vals) != joints[name]:
-            return GloveReject.SCHEMA
+            return GloveReject.JOINT_COUNT
         out[name] = np.array(vals, dtype=float)
     if not math.isfinite(t) or not all(np.all(np.isfinite(a)) for a in out.values()):
         return GloveReject.NONFINITE
@@ -144,6 +148,7 @@ class UdpJsonGlove(BackgroundReader):
         self.restart_after_s = restart_after_s
         self.packets_ok = 0
         self.rejected = dict.fromkeys(GloveReject, 0)
+        self.problem = ""  # the first joint-count change, in words (empty: none seen)
         super().__init__()
         self._sock: socket.socket | None = None
 
@@ -193,6 +198,9 @@ class UdpJsonGlove(BackgroundReader):
         parsed = parse_packet(payload, self.joints, self.max_abs_rad)
         if isinstance(parsed, GloveReject):
             self.rejected[parsed] += 1
+            if parsed is GloveReject.JOINT_COUNT and not self.problem:
+                self.problem = self._joint_count_change(payload)
+                LOG.warning(self.problem)
             return None
         t_dev, fingers = parsed
         last = self._latest
@@ -205,6 +213,15 @@ class UdpJsonGlove(BackgroundReader):
         self._latest = sample
         self.packets_ok += 1
         return sample
+
+    def _joint_count_change(self, payload: bytes) -> str:
+        assert self.joints is not None
+        fingers = json.loads(payload)["fingers"]
+        changed = next(f for f in FINGERS if len(fingers[f]) != self.joints[f])
+        return (f"glove on {LOOPBACK}:{self.port}: finger '{changed}' now sends "
+                f"{len(fingers[changed])} joint angles instead of {self.joints[changed]}; "
+                "such packets are dropped: another glove or bridge setting is sending (restart "
+                "acef with that glove, and calibrate it)")
 
     def _run(self) -> None:
         assert self._sock is not None

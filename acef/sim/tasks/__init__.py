@@ -1,5 +1,5 @@
 """Simulated tasks: robosuite's Lift, Stack and Wipe, the paper's Box Stacking, Box Dragging
-and Table Mopping, and the practice arena, behind one small `Task` interface.
+and Table Mopping, the practice arena and a dexterous can lift, behind one small `Task` interface.
 
     task = make_task("box_stacking")
     scene = build_scene(spec); task.build(scene, rng)
@@ -16,6 +16,7 @@ from acef.errors import InputError
 from acef.sim.tasks.base import Task, TaskBase
 from acef.sim.tasks.box_dragging import BoxDragging
 from acef.sim.tasks.box_stacking import BoxStacking
+from acef.sim.tasks.can_lift import CanLift
 from acef.sim.tasks.lift import Lift
 from acef.sim.tasks.practice import Practice
 from acef.sim.tasks.stack import Stack
@@ -30,6 +31,7 @@ TASKS: dict[str, Callable[..., TaskBase]] = {
     "box_dragging": BoxDragging,
     "table_mopping": TableMopping,
     "practice": Practice,
+    "can_lift": CanLift,
 }
 
 
@@ -44,6 +46,7 @@ __all__ = [
     "TASKS",
     "BoxDragging",
     "BoxStacking",
+    "CanLift",
     "Lift",
     "Practice",
     "Stack",
