@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from acef.cli.options import add_json, print_json
+from acef.cli.options import add_hand, add_json, print_json
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -20,6 +20,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
                        help="bus: emulated USB latency timer (1 ms: a tuned FTDI adapter)")
     bench.add_argument("--emulator", choices=["thread", "process"], default="thread",
                        help="bus: run the emulator in a thread or its own process")
+    add_hand(bench)
     add_json(bench)
     bench.set_defaults(run=lambda args: BENCHES[args.what][1](args))
 
@@ -56,7 +57,7 @@ def _bus(args: argparse.Namespace) -> int:
 def _tick(args: argparse.Namespace) -> int:
     from acef.sim.demo import format_summary, run_demo
 
-    summary = run_demo(args.robot or "panda", args.seconds)
+    summary = run_demo(args.robot or "panda", args.seconds, hand_input=args.hand)
     if args.json:
         print_json({"robot": summary["robot"], "stages": summary["stages"],
                     "loop": summary["loop"], "realtime_factor": summary["realtime_factor"]})

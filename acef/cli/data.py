@@ -8,6 +8,7 @@ import sys
 
 from acef.cli.options import (
     add_feedback,
+    add_hand,
     add_imu_kind,
     add_json,
     add_robot,
@@ -26,6 +27,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
     record.add_argument("--episodes", type=int, default=1)
     record.add_argument("--out", required=True, help="dataset folder")
     add_feedback(record)
+    add_hand(record)
     record.add_argument("--rate", type=float, default=20.0, help="recording rate (Hz)")
     record.add_argument("--image-size", type=int, default=128, help="camera images (px)")
     record.add_argument("--seed", type=int, default=0)
@@ -91,7 +93,7 @@ def _record(args: argparse.Namespace) -> int:
     summary = record_sim(
         args.robot, args.task, args.episodes, args.out, feedback=feedback,
         velocity_term=args.velocity_term, rate_hz=args.rate, image_size=size, seed=args.seed,
-        max_seconds=args.max_seconds,
+        max_seconds=args.max_seconds, hand_input=args.hand,
     )
     print(
         f"recorded {summary['episodes']} episodes ({summary['frames']} frames, "

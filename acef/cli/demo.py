@@ -1,11 +1,14 @@
-"""`acef demo`: the whole system on the built-in simulation, with a simulated operator."""
+"""`acef demo`: the whole system on the built-in simulation, with a simulated operator.
+
+With `--hand glove` it is the glove profile: a dexterous hand grasps and lifts a can
+(`acef.sim.dexterous`), over `--trials` seeded trials."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from acef.cli.options import add_feedback, add_robot, feedback_config
+from acef.cli.options import add_feedback, add_hand, add_robot, feedback_config
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -18,6 +21,10 @@ def register(verbs: argparse._SubParsersAction) -> None:
                       help="length of the scripted run")
     demo.add_argument("--out", default="runs/demo", help="folder for summary.json and demo.png")
     add_feedback(demo)
+    add_hand(demo)
+    demo.add_argument("--trials", type=int, default=1,
+                      help="with --hand glove: seeded can-lift trials to run")
+    demo.add_argument("--seed", type=int, default=0, help="with --hand glove: the first seed")
     demo.set_defaults(run=_demo)
 
 
@@ -25,7 +32,25 @@ def _demo(args: argparse.Namespace) -> int:
     from acef.sim.demo import format_summary, run_demo
 
     out = Path(args.out)
+    if args.hand == "glove":
+        return _glove_demo(args, out)
     summary = run_demo(args.robot, args.seconds, out, feedback_config(args))
     print(format_summary(summary))
     print(f"wrote {out / 'summary.json'} and {out / 'demo.png'}")
+    return 0
+
+
+def _glove_demo(args: argparse.Namespace, out: Path) -> int:
+    import json
+
+    from acef.errors import InputError
+    from acef.sim.dexterous import format_can_lift, run_can_lift
+
+    if args.trials < 1:
+        raise InputError(f"--trials must be at least 1, got {args.trials}")
+    summary = run_can_lift(args.robot, args.trials, args.seed, feedback_config(args))
+    print(format_can_lift(summary))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {out / 'summary.json'}")
     return 0

@@ -30,6 +30,14 @@ def feedback_config(args: argparse.Namespace) -> FeedbackConfig:
     return FeedbackConfig(enabled=args.feedback == "on", velocity_term=args.velocity_term)
 
 
+def add_hand(parser: argparse.ArgumentParser) -> None:
+    from acef.sim.builder import HAND_INPUTS
+
+    parser.add_argument("--hand", choices=HAND_INPUTS, default=HAND_INPUTS[0],
+                        help="what drives the end effector: the trigger (one closure value) or "
+                             "the glove (a dexterous hand's fingers; needs a robot with a hand)")
+
+
 def add_imu_kind(parser: argparse.ArgumentParser) -> None:
     from acef.devices.imu import READERS
 

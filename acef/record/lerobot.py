@@ -10,7 +10,9 @@ Where the force cue goes: LeRobot's ACT reads only `observation.state`, `observa
 environment_state` and images, so a column named `observation.force` is silently ignored by
 it. The force-feedback channels (Δee, factor, leader torque) are therefore concatenated into
 `observation.environment_state` (its `names` say which entry is which), and also kept as
-separate `observation.force.*` columns for analysis. `action` is joint targets + gripper.
+separate `observation.force.*` columns for analysis. `action` is joint targets + gripper (+ a dexterous
+hand's joint targets); a hand's joint angles join `observation.state` and its per-finger
+contact forces `observation.environment_state`.
 Everything else recorded becomes `observation.<group>.<name>` (not read by ACT, kept for
 analysis); `sim/state` stays float64 so replays from the export stay exact.
 """
@@ -39,7 +41,7 @@ DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
 TASKS_PATH = "meta/tasks.parquet"
-ENV_STATE_KEYS = ("force/delta_ee", "force/factor", "force/leader_torque")
+ENV_STATE_KEYS = ("force/delta_ee", "force/factor", "force/leader_torque", "force/fingers")
 DEFAULT_FEATURES = {
     "timestamp": {"dtype": "float32", "shape": [1], "names": None},
     "frame_index": {"dtype": "int64", "shape": [1], "names": None},
@@ -94,7 +96,7 @@ def plan_columns(features: Features, env_state_keys: Sequence[str] = ENV_STATE_K
         used.update(sources)
 
     if "robot/qpos" in features:
-        add("observation.state", ["robot/qpos"])
+        add("observation.state", [k for k in ("robot/qpos", "robot/hand_qpos") if k in features])
     env = [k for k in env_state_keys if k in features]
     if env:
         cols.append(_Column("observation.environment_state", env, "float32",

@@ -35,8 +35,14 @@ def frame_features(
     cameras: Sequence[str] = ("agentview", "wrist"),
     image_size: tuple[int, int] = (128, 128),
     joint_names: Sequence[str] | None = None,
+    hand_joints: Sequence[str] = (),
+    fingers: Sequence[str] = (),
 ) -> Features:
     """The features of one teleop frame for a `dof`-joint follower.
+
+    A dexterous hand adds its joint angles (`robot/hand_qpos`), its joint targets
+    (`action/hand`), both named per joint, and the contact force on each finger
+    (`force/fingers`, N, named per finger).
 
     `state_size` is `mj_stateSize(model, mjSTATE_INTEGRATION)` of the scene being recorded
     (see `acef.record.replay.state_size`); pass 0 to record without simulator state (real robot).
@@ -65,6 +71,10 @@ def frame_features(
         "imu/quat": _vec(WXYZ),
         "time": _vec(["t"]),
     }
+    if hand_joints:
+        features["robot/hand_qpos"] = _vec(hand_joints)
+        features["action/hand"] = _vec(hand_joints)
+        features["force/fingers"] = _vec(fingers)
     if state_size > 0:
         features[STATE_KEY] = {
             "dtype": "float64",

@@ -37,6 +37,7 @@ from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout, build_scene, portable_scene_xml
 from acef.robots.spec import RobotSpec
 from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.sim.contact import FingerForces
 from acef.sim.demo import NOMINAL_SECONDS, demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.sim.tasks import make_task
@@ -80,6 +81,8 @@ class SimFrames:
         self.with_state = with_state
         self._scratch = mujoco.MjData(follower.model)
         self._quat = np.empty(4)
+        hand = follower.spec.hand
+        self.fingers = FingerForces(follower.model, hand) if hand is not None else None
 
     def __call__(self, tick: Tick) -> dict[str, np.ndarray]:
         f, scratch = self.follower, self._scratch
@@ -108,6 +111,12 @@ class SimFrames:
             "imu/quat": np.array(self.imu.last, dtype=float),
             "time": np.array([tick.time]),
         }
+        if self.fingers is not None:
+            assert f.hand_map is not None
+            frame["robot/hand_qpos"] = f.hand_q
+            frame["action/hand"] = (np.array(tick.hand, dtype=float) if tick.hand is not None
+                                    else f.hand_map.closure(tick.gripper))
+            frame["force/fingers"] = self.fingers.read(data)
         if self.with_state:
             frame[STATE_KEY] = capture_state(model, data)
         return frame
@@ -275,6 +284,7 @@ def episode_system(
     seed: int,
     task: str | None = None,
     max_seconds: float | None = None,
+    hand_input: str = "trigger",
 ) -> EpisodeSystem:
     """Build episode `seed`'s system, deterministically (the same seed gives the same run).
 
@@ -289,12 +299,19 @@ def episode_system(
     plan = varied_plan(rng) if task_plan is None else (
         lambda home, table: task_plan(home, table, rng))
     system = build_sim_teleop(spec, ScriptedPlan(plan), task_obj, feedback=feedback, seed=seed,
-                              portable=True)
+                              portable=True, hand_input=hand_input)
     system.loop.imu = LatchedImu(system.loop.imu)
     duration = system.duration
     if max_seconds is not None:
         duration = min(duration, max_seconds)
     return EpisodeSystem(system, system.model_xml, task_obj, duration)
+
+
+def hand_features(spec: RobotSpec) -> dict[str, tuple[str, ...]]:
+    """`frame_features`' hand arguments for `spec` (none without a dexterous hand)."""
+    if spec.hand is None:
+        return {}
+    return {"hand_joints": spec.hand.joints, "fingers": tuple(spec.hand.fingers)}
 
 
 def sim_env_args(spec: RobotSpec, task: str | None, rate_hz: float,
@@ -335,8 +352,11 @@ def record_sim(
     max_seconds: float | None = None,
     cameras: Mapping[str, str] = SIM_CAMERAS,
     on_full: OnFull = "block",
+    hand_input: str = "trigger",
 ) -> dict[str, Any]:
     """Record `episodes` simulated teleoperation episodes into the dataset at `out_dir`.
+
+    `hand_input="glove"` drives a dexterous hand from the simulated person's glove.
 
     Episode k runs seed `seed + k` (the operator's plan variation, the IMU noise, the task's
     initial conditions) for the plan's duration, cut at `max_seconds` if given. Episodes are
@@ -349,10 +369,10 @@ def record_sim(
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
     started = time.perf_counter()
-    first = episode_system(spec, config, seed, task, max_seconds)
+    first = episode_system(spec, config, seed, task, max_seconds, hand_input)
     model = first.system.follower.model
     features = frame_features(len(spec.arm_joints), state_size(model), tuple(cameras),
-                              image_size, joint_names=spec.arm_joints)
+                              image_size, joint_names=spec.arm_joints, **hand_features(spec))
     env_args = sim_env_args(spec, task, rate_hz, image_size, cameras, first.system.loop.dt)
     results, ticks, sim_seconds = [], [], 0.0
     label = f"record {spec.name} {task or 'demo'}"
@@ -360,13 +380,14 @@ def record_sim(
                   on_full=on_full) as recorder:
         for k in range(episodes):
             ep = first if k == 0 else episode_system(spec, config, seed + k, task,
-                                                               max_seconds)
+                                                     max_seconds, hand_input)
             follower = ep.system.follower
             session = RecordingSession(
                 ep.system.loop, SimFrames(follower, ep.system.loop.imu), recorder, rate_hz)
             session.begin_episode({"robot": spec.name, "task": task or "demo",
                                    "seed": seed + k, "feedback": feedback,
-                                   "velocity_term": velocity_term}, ep.model_xml)
+                                   "velocity_term": velocity_term, "hand_input": hand_input},
+                                  ep.model_xml)
             for _ in range(round(ep.duration / ep.system.loop.dt)):
                 session.tick()
                 if ep.task is not None:
@@ -377,6 +398,7 @@ def record_sim(
                        if ep.task is not None else True)
             extra = {"task_metrics": ep.task.metrics()} if ep.task is not None else {}
             session.end_episode(success, extra)
+            ep.system.close()
             ticks.extend(session.tick_seconds)
             sim_seconds += ep.system.loop.sim_time
             results.extend(recorder.poll())
@@ -446,7 +468,7 @@ def record_hardware(
         loop = hardware.loop
         loop.imu = LatchedImu(loop.imu)
         features = frame_features(spec.dof, state_size(follower.model), tuple(cameras),
-                                  image_size, joint_names=spec.arm_joints)
+                                  image_size, joint_names=spec.arm_joints, **hand_features(spec))
         env_args = sim_env_args(spec, "teleop", rate_hz, image_size, cameras, loop.dt)
         recorder = Recorder(out_dir, xml, features, env_args, cameras=cameras, on_full="drop")
         session = RecordingSession(loop, SimFrames(follower, loop.imu), recorder, rate_hz)

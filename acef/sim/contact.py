@@ -5,7 +5,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from acef.robots.model import GRIPPER_PREFIX
 from acef.robots.scene import ROBOT_PREFIX
+from acef.robots.spec import HandSpec
 
 
 def robot_geom_mask(model: mujoco.MjModel, prefix: str = ROBOT_PREFIX) -> np.ndarray:
@@ -66,3 +68,31 @@ class ContactForce:
 
     def on_robot(self, data: mujoco.MjData) -> np.ndarray:
         return Contacts.read(self.model, data).force_on(self.robot, ~self.robot)
+
+
+class FingerForces:
+    """Per finger of a dexterous hand, the magnitude of what the world pushes on it (N): the
+    contact forces on the finger's links (from its first joint outwards) from non-robot geoms."""
+
+    def __init__(self, model: mujoco.MjModel, hand: HandSpec, prefix: str = ROBOT_PREFIX):
+        self.model = model
+        self.fingers = [f for f in hand.fingers]
+        self.robot = robot_geom_mask(model, prefix)
+        self.masks = []
+        for finger in self.fingers:
+            root = int(model.jnt_bodyid[model.joint(
+                prefix + GRIPPER_PREFIX + hand.fingers[finger].joints[0]).id])
+            bodies = [b for b in range(model.nbody) if self._below(b, root)]
+            self.masks.append(np.isin(model.geom_bodyid, bodies))
+
+    def _below(self, body: int, root: int) -> bool:
+        while body > 0:
+            if body == root:
+                return True
+            body = int(self.model.body_parentid[body])
+        return False
+
+    def read(self, data: mujoco.MjData) -> np.ndarray:
+        contacts = Contacts.read(self.model, data)
+        return np.array([float(np.linalg.norm(contacts.force_on(mask, ~self.robot)))
+                         for mask in self.masks])

@@ -195,11 +195,14 @@ def run_demo(
     seconds: float = NOMINAL_SECONDS,
     out: Path | None = None,
     feedback: FeedbackConfig | None = None,
+    hand_input: str = "trigger",
 ) -> dict:
+    """The demo scenario; `hand_input="glove"` closes a dexterous hand through the glove."""
     spec = get_spec(robot)
     config = feedback or FeedbackConfig()
-    system = build_sim_teleop(spec, ScriptedPlan(demo_plan(seconds)), feedback=config)
-    log, wall = run_scenario(system, system.duration)
+    with build_sim_teleop(spec, ScriptedPlan(demo_plan(seconds)), feedback=config,
+                          hand_input=hand_input) as system:
+        log, wall = run_scenario(system, system.duration)
     summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
     telemetry = system.loop.telemetry()
     summary["stages"] = telemetry.pop("stages")
