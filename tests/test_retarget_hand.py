@@ -153,7 +153,7 @@ def test_vector_mode_finds_the_driver_scipy_finds_on_the_kinematics(robot):
                 0, 1, 3) * np.subtract(FIST[finger], OPEN[finger])}
             relative = fingers[finger] - np.asarray(OPEN[finger])
             wanted = retargeter.gain[finger] * human_curl(relative, retargeter.lengths[finger])
-            best = minimize_scalar(lambda s: (on_mujoco.curl(s) - wanted) ** 2,
+            best = minimize_scalar(lambda s, f=on_mujoco, w=wanted: (f.curl(s) - w) ** 2,
                                    bounds=(hand_map.driver_lower[k], hand_map.driver_upper[k]),
                                    method="bounded", options={"xatol": 1e-7})
             driver = retargeter.drivers(fingers)[k]

@@ -10,9 +10,9 @@ Where the force cue goes: LeRobot's ACT reads only `observation.state`, `observa
 environment_state` and images, so a column named `observation.force` is silently ignored by
 it. The force-feedback channels (Δee, factor, leader torque) are therefore concatenated into
 `observation.environment_state` (its `names` say which entry is which), and also kept as
-separate `observation.force.*` columns for analysis. `action` is joint targets + gripper (+ a dexterous
-hand's joint targets); a hand's joint angles join `observation.state` and its per-finger
-contact forces `observation.environment_state`.
+separate `observation.force.*` columns for analysis. `action` is joint targets + gripper (+ a
+dexterous hand's joint targets); a hand's joint angles join `observation.state` and its
+per-finger contact forces `observation.environment_state`.
 Everything else recorded becomes `observation.<group>.<name>` (not read by ACT, kept for
 analysis); `sim/state` stays float64 so replays from the export stay exact.
 """
