@@ -122,3 +122,93 @@ def test_urdf_without_torque_limits_is_refused(tmp_path):
     )
     with pytest.raises(SpecError, match="no actuator on joint 'j1'.*torque_limits"):
         compile_arm(get_spec(spec_path))
+
+
+# --- dexterous hands -------------------------------------------------------------------------
+
+HANDS = [n for n in ROBOTS if get_spec(n).hand is not None]
+
+
+def test_registry_has_a_panda_with_an_inspire_hand_and_a_gr1_arm():
+    assert {"panda-inspire", "gr1"} <= set(HANDS)
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_hand_joints_are_indexed_and_the_tcp_is_in_the_palm(name):
+    """Every hand joint has its position actuator; the TCP sits between palm and fingers:
+    closing the hand brings every fingertip body nearer to it."""
+    spec = get_spec(name)
+    model = compile_scene(spec)
+    index = RobotIndex.find(model, spec, ROBOT_PREFIX)
+    assert index.hand_qpos.size == index.hand_actuators.size == len(spec.hand.joints)
+    data = mujoco.MjData(model)
+    data.qpos[index.qpos] = spec.home
+
+    def tip_distances(closure: float) -> np.ndarray:
+        data.qpos[index.hand_qpos] = model.jnt_range[
+            [list(model.jnt_qposadr).index(a) for a in index.hand_qpos], 1] * closure
+        mujoco.mj_kinematics(model, data)
+        tips = [model.jnt_bodyid[model.joint(f"{ROBOT_PREFIX}gripper_{f.joints[-1]}").id]
+                for f in spec.hand.fingers.values()]
+        return np.linalg.norm(data.xpos[tips] - data.site_xpos[index.tcp_site], axis=1)
+
+    assert np.all(tip_distances(1.0) < tip_distances(0.0))
+
+
+@pytest.mark.parametrize("name", HANDS)
+def test_follower_hand_reaches_and_holds_its_targets(name):
+    from acef.sim.follower import SimFollower
+
+    follower = SimFollower(get_spec(name))
+    hand_map = follower.hand_map
+    goal = hand_map.closure(0.6)
+    for _ in range(int(3.0 / follower.dt)):  # the hands' drives: kp 2, damping 1 (τ = 0.5 s)
+        follower.set_hand(goal)
+        follower.step(follower.spec.home, np.zeros(follower.spec.dof))
+    # each position drive settles where its spring balances gravity on its finger link (the
+    # vendor models' links are heavy: 0.1 kg Inspire, 0.5 kg Fourier)
+    model, data = follower.model, follower.data
+    dofs = [model.jnt_dofadr[j] for j in model.actuator_trnid[follower.index.hand_actuators, 0]]
+    kp = model.actuator_gainprm[follower.index.hand_actuators, 0]
+    np.testing.assert_allclose(follower.hand_q, goal - data.qfrc_bias[dofs] / kp,
+                               atol=np.radians(1))
+    assert np.max(np.abs(follower.hand_q - goal)) < np.radians(10)
+    assert np.linalg.norm(follower.qd) < 1e-2
+
+
+def test_gr1_keeps_only_its_right_arm_and_hand_joints():
+    spec = get_spec("gr1")
+    model = compile_scene(spec)
+    names = {model.joint(j).name.removeprefix(ROBOT_PREFIX) for j in range(model.njnt)}
+    assert names == set(spec.arm_joints) | {"gripper_" + j for j in spec.hand.joints}
+    assert model.nu == spec.dof + len(spec.hand.joints)
+
+
+def test_hand_joint_missing_from_the_model_lists_the_valid_ones(tmp_path):
+    path = _write_variant(tmp_path, "panda-inspire",
+                          lambda t: t.replace('flexion = "joint_r_ring_proximal"',
+                                              'flexion = "joint_r_ring_base"'))
+    with pytest.raises(SpecError, match=r"hand joint 'joint_r_ring_base' is not in "
+                                        r"robosuite:grippers/inspire_right_hand.xml; valid hand "
+                                        r"joints: \[.*'joint_r_ring_proximal'"):
+        compile_scene(get_spec(path))
+
+
+def test_bad_hand_specs_are_named(tmp_path):
+    path = _write_variant(tmp_path, "panda-inspire", lambda t: t.replace(
+        "joint_r_index_distal = 1.1235", "joint_r_index_distal = 1.5"))
+    with pytest.raises(SpecError, match=r"coupling joint_r_index_distal = 1.5 · "
+                                        r"joint_r_index_proximal leaves .* ratio of at most 1.123"):
+        compile_scene(get_spec(path))
+    path = _write_variant(tmp_path, "panda-inspire",
+                          lambda t: t.replace('retarget = "joint"', 'retarget = "fancy"'))
+    with pytest.raises(SpecError, match=r"retarget 'fancy' is unknown.*'joint', 'vector'"):
+        get_spec(path)
+    path = _write_variant(tmp_path, "panda-inspire",
+                          lambda t: t.replace("[hand.fingers.pinky]", "[hand.fingers.toe]"))
+    with pytest.raises(SpecError, match=r"\[hand.fingers\] must name some of"):
+        get_spec(path)
+    path = _write_variant(tmp_path, "panda", lambda t: t + t[t.index("[gripper]"):].replace(
+        "[gripper]", "[hand]"))
+    with pytest.raises(SpecError, match=r"\[hand\] lacks \['fingers'\]"):
+        get_spec(path)
