@@ -12,6 +12,7 @@ import pytest
 from acef.devices.hand import GloveReject, UdpJsonGlove
 from acef.devices.hand.glove_emulator import GloveEmulator, GloveFaults
 from acef.devices.hand.glove_hand import GloveHand
+from acef.errors import InputError
 from acef.retarget.hand import HandCalibration, HandCalibrationMismatchError, make_retargeter
 from acef.robots import get_spec
 from acef.robots.model import compile_hand
@@ -128,3 +129,53 @@ def test_emulator_faults_are_counted_by_the_reader(rig):
     assert reader.rejected[GloveReject.OUT_OF_ORDER] == injected["out_of_order"] > 0
     assert reader.packets_ok == 60 - sum(injected.values())
     emulator.close()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_guided_calibration_then_the_glove_opened_for_a_hardware_session(tmp_path):
+    import contextlib
+
+    from acef.devices.hand import GloveStaleError
+    from acef.devices.hand.glove_calibration import calibrate_glove, open_glove_hand
+
+    shown = {"pose": OPEN}
+    poses = iter([OPEN, FIST, OPPOSITION])
+
+    def prompt(_text: str) -> None:  # the person takes the pose, then presses Enter
+        shown["pose"] = next(poses)
+        time.sleep(0.05)
+
+    def source(_t: float) -> dict:
+        return {f: list(shown["pose"][f]) for f in FINGERS}
+
+    path = tmp_path / "hand.json"
+    with UdpJsonGlove(port=0) as glove, GloveEmulator(glove.address[1], source, 200.0):
+        calibration = calibrate_glove(glove, prompt, hold_s=0.2, out=path)
+    assert HandCalibration.load(path) == calibration
+    np.testing.assert_allclose(calibration.fist["index"], FIST["index"])
+    np.testing.assert_allclose(calibration.opposition["thumb"], OPPOSITION["thumb"])
+
+    spec = get_spec("panda-inspire")
+    port = _free_port()
+    with pytest.raises(InputError, match=f"no hand calibration at .*acef calibrate glove "
+                                         f"--port {port}"):
+        open_glove_hand(contextlib.ExitStack(), spec, port, tmp_path / "none.json")
+    with contextlib.ExitStack() as stack, pytest.raises(GloveStaleError, match="no valid packet"):
+        open_glove_hand(stack, spec, port, path, wait_s=0.1)  # nothing streams there
+    shown["pose"] = FIST
+    with GloveEmulator(port, source, 200.0), contextlib.ExitStack() as stack:
+        hand = open_glove_hand(stack, spec, port, path)
+        np.testing.assert_allclose(hand.targets(), hand.retargeter.map.upper, atol=np.radians(5))
+    other = HandCalibration(OPEN | {"thumb": (0.0, 0.0)}, FIST | {"thumb": (1.0, 0.2)},
+                            OPPOSITION | {"thumb": (0.1, 1.0)})
+    other.save(path)
+    with GloveEmulator(port, source, 200.0), contextlib.ExitStack() as stack, \
+            pytest.raises(HandCalibrationMismatchError, match="this glove sends"):
+        open_glove_hand(stack, spec, port, path)

@@ -21,6 +21,11 @@ def register(verbs: argparse._SubParsersAction) -> None:
     teleop.add_argument("--trigger-calibration",
                         help="trigger calibration file (default: next to the leader's, "
                              "<leader stem>.trigger.json)")
+    teleop.add_argument("--glove", type=int, metavar="UDP_PORT",
+                        help="a glove bridge streaming to this port on 127.0.0.1 drives the "
+                             "robot's dexterous hand (e.g. 14043)")
+    teleop.add_argument("--hand-calibration",
+                        help="glove calibration file (default: ~/.config/acef/…)")
     teleop.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     teleop.add_argument("--rate", type=float, default=HARDWARE_RATE_HZ,
                         help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
@@ -38,11 +43,15 @@ def _teleop(args: argparse.Namespace) -> int:
 
     if args.leader == "sim" and args.trigger_id is not None:
         raise InputError("--trigger-id needs a real leader (--leader PORT)")
+    if args.leader == "sim" and args.glove is not None:
+        raise InputError("--glove needs a real leader (--leader PORT); for the simulated glove "
+                         "profile run `acef demo --robot panda-inspire --hand glove`")
     try:
         result = run_teleop(
             args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
             args.calibration, feedback_config(args), trigger_id=args.trigger_id,
             trigger_calibration=args.trigger_calibration, accept_slow_usb=args.accept_slow_usb,
+            glove_port=args.glove, hand_calibration=args.hand_calibration,
         )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)

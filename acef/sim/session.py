@@ -34,6 +34,8 @@ def run_teleop(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    glove_port: int | None = None,
+    hand_calibration: str | None = None,
 ) -> SessionResult:
     """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware)."""
     spec = get_spec(robot)
@@ -51,6 +53,6 @@ def run_teleop(
     with contextlib.ExitStack() as stack:
         session = open_hardware_session(
             stack, spec, follower, leader_port, imu_port, imu_kind, calibration, feedback,
-            trigger_id, trigger_calibration, accept_slow_usb,
+            trigger_id, trigger_calibration, accept_slow_usb, glove_port, hand_calibration,
         )
         return drive(session.arm(), seconds)

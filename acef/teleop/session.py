@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acef.devices.hand.glove_calibration import open_glove_hand
 from acef.devices.imu import ImuAlignment, ImuReader, open_imu
 from acef.devices.leader_hw import DynamixelLeader, open_leader
 from acef.feedback.spring import FeedbackConfig
@@ -89,15 +90,20 @@ def open_hardware_session(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    glove_port: int | None = None,
+    hand_calibration: str | None = None,
 ) -> HardwareSession:
     """Open the IMU and the leader, check both, build the loop; arm with `session.arm()`.
 
     Devices close (torque off) when `stack` unwinds. `imu_port="sim"` keeps the tool at its
     home orientation. With `trigger_id` the trigger motor on the leader's bus is the loop's
-    gripper input. A USB adapter whose latency timer is above 1 ms is refused unless
+    gripper input; with `glove_port` a glove on that UDP port drives the robot's dexterous
+    hand (the glove profile). A USB adapter whose latency timer is above 1 ms is refused unless
     `accept_slow_usb` (then it is a warning).
     """
     ik = AugmentedIK(spec)
+    hand = (open_glove_hand(stack, spec, glove_port, hand_calibration)
+            if glove_port is not None else None)
     imu: OrientationSource = (
         FixedOrientation() if imu_port == "sim"
         else ImuOrientation(stack.enter_context(open_imu(imu_kind or "", imu_port)))
@@ -112,7 +118,7 @@ def open_hardware_session(
     workspace = WorkspaceMap.anchored(leader.arm.fk(leader.read().q), ik.tcp_pose()[0],
                                       WORKSPACE_SCALE)
     loop = TeleopLoop.anchored(leader, leader.arm, imu, follower, ik, Clutch(workspace),
-                               feedback, gripper_input=leader.trigger)
+                               feedback, gripper_input=hand or leader.trigger, hand_input=hand)
     loop.clock = RateClock(1.0 / loop.dt, realtime=True)
     stack.callback(loop.stop)
     return HardwareSession(loop, leader)
