@@ -271,12 +271,20 @@ class JointRetargeter:
                 flexion[k] = self.calibration.flexion(finger, fingers[finger])
         return flexion, opposition
 
-    def drivers(self, fingers: Angles) -> np.ndarray:
-        return self.map.drivers_for(*self.normalised(fingers))
+    def drivers(self, fingers: Angles, normalised: tuple[np.ndarray, float] | None = None
+                ) -> np.ndarray:
+        """Driver angles (rad) for one glove sample (`normalised`: its flexions, if known)."""
+        return self.map.drivers_for(*(normalised or self.normalised(fingers)))
 
     def targets(self, fingers: Angles) -> np.ndarray:
         """Hand joint targets (rad, `HandSpec.joints` order) for one glove sample."""
         return self.map.joint_targets(self.drivers(fingers))
+
+    def retarget(self, fingers: Angles) -> tuple[np.ndarray, float]:
+        """(hand joint targets, mean finger flexion in [0, 1]) for one glove sample."""
+        normalised = self.normalised(fingers)
+        targets = self.map.joint_targets(self.drivers(fingers, normalised))
+        return targets, float(np.mean(normalised[0]))
 
 
 def human_curl(angles: np.ndarray, lengths: np.ndarray) -> float:
@@ -386,9 +394,9 @@ class VectorRetargeter(JointRetargeter):
             self.gain[finger] = float(table.curl[-1]) / path[-1]
             self.lengths[finger] = lengths
 
-    def drivers(self, fingers: Angles) -> np.ndarray:
-        flexion, opposition = self.normalised(fingers)
-        values = self.map.drivers_for(flexion, opposition)
+    def drivers(self, fingers: Angles, normalised: tuple[np.ndarray, float] | None = None
+                ) -> np.ndarray:
+        values = self.map.drivers_for(*(normalised or self.normalised(fingers)))
         for k, finger in enumerate(self.map.fingers):
             table = self.tables.get(finger)
             if table is None:

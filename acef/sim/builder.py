@@ -8,7 +8,7 @@ all exercise the real data path without a person or a robot.
 The operator is either a `ScriptedPlan` (a fixed path in the robot frame, as in the demo and
 the ablation) or a `TaskOperator` (the task's strategy, with or without the sense of touch).
 Either way it reaches the follower only through the leader's handle, the IMU and the trigger,
-or, with `hand="glove"` on a robot with a dexterous hand, the glove (`acef.sim.glove`).
+or, with `hand_input="glove"` on a robot with a dexterous hand, the glove (`acef.sim.glove`).
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ class SimTeleop:
     task: TaskBase | None = None
     senses: str | None = None  # the task operator's senses; None for a scripted plan
     model_xml: str | None = None  # with `portable`: the text the follower's model came from
-    glove: SimGloveStream | None = None  # with hand="glove": the person's glove stream
+    glove: SimGloveStream | None = None  # with hand_input="glove": the person's glove stream
 
     def close(self) -> None:
         """Stop the glove stream's reader and emulator (if any)."""

@@ -64,9 +64,7 @@ class GloveHand:
                 self._checked = True
             self._sample = sample
             self.samples += 1
-            self.command = self.retargeter.targets(sample.fingers)
-            flexion, _ = self.retargeter.normalised(sample.fingers)
-            self.flexion = float(np.mean(flexion))
+            self.command, self.flexion = self.retargeter.retarget(sample.fingers)
         return self.command
 
     def _hold(self, sample: GloveSample | None) -> None:
