@@ -5,8 +5,8 @@ fist closes around), 80-200 g, on the table within ±3 cm of its centre. Success
 bottom has been at least `lift_height` above the table for `hold_seconds` without a break.
 
 `operator_plan` is the simulated operator's scripted approach for the glove profile: from
-beside the can (palm towards it, thumb up), slide in, close the hand, lift and hold; the
-person's aim misses the can by a few millimetres, as judged by eye.
+beside the can (palm towards it, thumb up), slide in until the palm presses it, close the
+hand, lift and hold; the person's aim misses the can by a few millimetres, as judged by eye.
 """
 
 from __future__ import annotations
@@ -93,13 +93,16 @@ class CanLift(TaskBase):
             + np.r_[rng.normal(0.0, self.aim_error, 2), 0.0]
         beside = seen + np.array([0.0, -0.08, 0.0])
         above = beside + np.array([0.0, 0.0, 0.06])
+        # the palm presses the can a centimetre on, so the thumb, which closes first, meets
+        # a can held against the palm rather than one it can tip over
+        against = seen + np.array([0.0, 0.012, 0.0])
         up = seen + np.array([0.0, 0.0, self.lift_height + 0.04])
         return [
             (0.5, home, "rest", 0.0),
             (1.5, above, "approach", 0.0),
             (1.0, beside, "descend", 0.0),
-            (1.2, seen + np.array([0.0, 0.004, 0.0]), "slide in", 0.0),
-            (0.8, seen + np.array([0.0, 0.004, 0.0]), "close", 1.0),
+            (1.2, against, "slide in", 0.0),
+            (0.8, against, "close", 1.0),
             (1.5, up, "lift", 1.0),
             (self.hold_seconds + 0.6, up, "hold", 1.0),
         ]
