@@ -11,9 +11,9 @@ import time
 from typing import Any
 
 import numpy as np
-from scipy.stats import binomtest
 
 from acef.feedback.spring import FeedbackConfig
+from acef.metrics.intervals import wilson
 from acef.robots.registry import get_spec
 from acef.sim.builder import ScriptedPlan, build_sim_teleop
 from acef.sim.tasks.can_lift import CanLift
@@ -45,11 +45,11 @@ def run_can_lift(robot: str = "panda-inspire", trials: int = 1, seed: int = 0,
     Wilson interval, each trial's outcome, and the tick of the last one."""
     results = [can_lift_trial(robot, seed + k, feedback, hand_input) for k in range(trials)]
     successes = sum(bool(r["success"]) for r in results)
-    interval = binomtest(successes, trials).proportion_ci(method="wilson")
+    interval = wilson(successes, trials)
     return {
         "robot": robot, "task": TASK, "hand_input": hand_input, "trials": trials,
         "seed": seed, "successes": successes, "success_rate": successes / trials,
-        "success_ci95": [float(interval.low), float(interval.high)],
+        "success_ci95": [interval.low, interval.high],
         "per_trial": [{k: r[k] for k in ("seed", "success", "max_lift_m", "held_s", "time_s",
                                            "wall_s")} | {"loop": r["loop"]} for r in results],
         "stages": results[-1]["stages"],
