@@ -45,6 +45,7 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
         record_hardware(
             "panda", emulator.port, tmp_path / "data", calibration=str(path),
             image_size=(64, 64), loop_hz=500.0, on_event=on_event, max_ticks=20_000,
+            view="none",
         )
         torque = [emulator.register(i, "torque_enable") for i in (1, 2, 3)]
     names = [name for name, _ in events]

@@ -9,10 +9,13 @@ import sys
 from acef.cli.options import (
     add_feedback,
     add_imu_kind,
+    add_input,
     add_json,
     add_robot,
     add_slow_usb,
+    add_view,
     print_json,
+    task_options,
 )
 
 
@@ -35,6 +38,11 @@ def register(verbs: argparse._SubParsersAction) -> None:
     add_imu_kind(record)
     record.add_argument("--calibration", help="with --leader: the leader calibration file")
     add_slow_usb(record)
+    record.add_argument("--trigger-id", type=int,
+                        help="with --leader: the gripper trigger's Dynamixel ID (a double "
+                             "squeeze starts / saves an episode)")
+    add_input(record)
+    add_view(record)
     record.set_defaults(run=_record)
 
     replay = verbs.add_parser("replay", help="restore a recorded episode's states, re-render")
@@ -71,6 +79,18 @@ def _record(args: argparse.Namespace) -> int:
 
     feedback = args.feedback == "on"
     size = (args.image_size, args.image_size)
+    view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
+    if args.input != "leader":
+        from acef.record.person import record_person
+
+        results = record_person(
+            args.robot, args.input, args.out, args.task, task_options(args), feedback=feedback,
+            velocity_term=args.velocity_term, rate_hz=args.rate, image_size=size,
+            seed=args.seed, **view)
+        saved = [r for r in results if r.number is not None]
+        print(f"committed {len(saved)} episodes to {args.out} "
+              f"({sum(bool(r.success) for r in saved)} successes)")
+        return 0
     if args.leader:
         pid = os.getpid()
 
@@ -85,6 +105,7 @@ def _record(args: argparse.Namespace) -> int:
             args.robot, args.leader, args.out, args.imu, args.imu_kind, args.calibration,
             feedback=feedback, velocity_term=args.velocity_term, rate_hz=args.rate,
             image_size=size, on_event=on_event, accept_slow_usb=args.accept_slow_usb,
+            trigger_id=args.trigger_id, **view,
         )
         print(f"committed {sum(r.number is not None for r in results)} episodes to {args.out}")
         return 0

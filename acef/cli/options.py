@@ -54,3 +54,50 @@ def given(args: argparse.Namespace, *names: str) -> dict[str, Any]:
 
 def print_json(value: object) -> None:
     print(json.dumps(value, indent=2, default=str))
+
+
+def add_view(parser: argparse.ArgumentParser) -> None:
+    from acef.view import VIEWS
+    from acef.view.web import LOOPBACK
+
+    parser.add_argument(
+        "--view", choices=VIEWS, default="auto",
+        help="a live view of the robot: web (a browser page), native (a window), none; auto: "
+             "where a person operates, native on a display and web without one, else none")
+    parser.add_argument("--view-host", default=LOOPBACK,
+                        help="where the web view listens (default loopback only; it has no "
+                             "authentication: expose it with e.g. 0.0.0.0 at your own risk)")
+    parser.add_argument("--view-port", type=int, default=0,
+                        help="the web view's port (default: the first free one from 8080)")
+
+
+def add_input(parser: argparse.ArgumentParser) -> None:
+    """`--input` and the task a leader-less person works on (`--task`, `--task-option`)."""
+    from acef.inputs import INPUTS
+    from acef.sim.tasks import TASKS
+
+    parser.add_argument(
+        "--input", choices=INPUTS, default="leader",
+        help="what moves the robot: the leader arm (haptics), or without one the keyboard in "
+             "this terminal or a SpaceMouse (the force cue is shown, not felt)")
+    if not any(a.dest == "task" for a in parser._actions):
+        parser.add_argument("--task", choices=sorted(TASKS),
+                            help="with --input keyboard|spacemouse: a task's scene")
+    parser.add_argument("--task-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="a task parameter, e.g. lights_on=false for box_dragging")
+
+
+def task_options(args: argparse.Namespace) -> dict[str, Any]:
+    """`--task-option KEY=VALUE` pairs; values read as JSON where they parse (false, 0.5)."""
+    from acef.errors import InputError
+
+    options: dict[str, Any] = {}
+    for item in args.task_option:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise InputError(f"--task-option wants KEY=VALUE, got '{item}'")
+        try:
+            options[key] = json.loads(value)
+        except ValueError:
+            options[key] = value
+    return options

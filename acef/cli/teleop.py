@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from acef.cli.options import add_feedback, add_imu_kind, add_robot, add_slow_usb, feedback_config
+from acef.cli.options import (
+    add_feedback,
+    add_imu_kind,
+    add_input,
+    add_robot,
+    add_slow_usb,
+    add_view,
+    feedback_config,
+)
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -26,24 +34,36 @@ def register(verbs: argparse._SubParsersAction) -> None:
                         help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
     add_feedback(teleop)
     add_slow_usb(teleop)
+    add_input(teleop)
+    add_view(teleop)
     teleop.set_defaults(run=_teleop)
 
 
 def _teleop(args: argparse.Namespace) -> int:
     import sys
 
+    from acef.cli.options import task_options
     from acef.errors import DeviceError, InputError, SafetyStop
+    from acef.robots.registry import get_spec
     from acef.sim.demo import loop_line
+    from acef.sim.person import run_input_teleop
     from acef.sim.session import run_teleop
 
     if args.leader == "sim" and args.trigger_id is not None:
         raise InputError("--trigger-id needs a real leader (--leader PORT)")
+    view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
-        result = run_teleop(
-            args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
-            args.calibration, feedback_config(args), trigger_id=args.trigger_id,
-            trigger_calibration=args.trigger_calibration, accept_slow_usb=args.accept_slow_usb,
-        )
+        if args.input != "leader":
+            result = run_input_teleop(
+                get_spec(args.robot), args.input, args.seconds, args.rate,
+                feedback_config(args), args.task, task_options(args), **view)
+        else:
+            result = run_teleop(
+                args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
+                args.calibration, feedback_config(args), trigger_id=args.trigger_id,
+                trigger_calibration=args.trigger_calibration,
+                accept_slow_usb=args.accept_slow_usb, **view,
+            )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)
         return 2

@@ -20,7 +20,7 @@ import signal
 import sys
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -199,14 +199,21 @@ def run_with_signals(
     episode_attrs: Callable[[int], Mapping[str, Any]],
     on_event: Callable[[str, Any], None] | None = None,
     max_ticks: int | None = None,
+    controls: Sequence[Any] = (),
+    on_tick: Callable[[Tick], None] | None = None,
+    before_begin: Callable[[], None] | None = None,
 ) -> list[Any]:
-    """Tick until SIGINT/SIGTERM (or `max_ticks`), with episodes under signal control.
+    """Tick until SIGINT/SIGTERM, a "stop" request (or `max_ticks`), with episodes under the
+    control of signals and of `controls` (each with `pop() -> list[str]` of
+    `acef.inputs.events` names: a keyboard, a SpaceMouse, the leader's trigger).
 
-    `episode_attrs(k)` gives the attributes of the k-th episode started. `on_event(name, x)`
-    is told "ready" (None) once the handlers are installed (a signal sent earlier kills the
-    process: SIGUSR1's default action), then "begin" (k), "end" (k), "discard" (k) and
-    "committed" (`EpisodeResult`) as they happen. Returns every `EpisodeResult` (the recorder
-    is closed on the way out).
+    `episode_attrs(k)` gives the attributes of the k-th episode started; `before_begin()`
+    (optional) runs before each start, e.g. to put the scene back. `on_event(name, x)` is
+    told "ready" (None) once the handlers are installed (a signal sent earlier kills the
+    process: SIGUSR1's default action), then "begin" (k), "end" (k, saved a success),
+    "failure" (k, saved a failure), "discard" (k) and "committed" (`EpisodeResult`) as they
+    happen. `on_tick` sees every tick (a live view). Returns every `EpisodeResult` (the
+    recorder is closed on the way out).
     """
     notify = on_event or (lambda name, value: None)
     results, started, ticks = [], 0, 0
@@ -214,21 +221,25 @@ def run_with_signals(
         with EpisodeSignals() as signals:
             notify("ready", None)  # the handlers are in place: signals may be sent
             while max_ticks is None or ticks < max_ticks:
-                events = signals.pop()
+                events = signals.pop() + [e for source in controls for e in source.pop()]
                 if "stop" in events:
                     break
                 for event in events:
-                    if event == "toggle" and not session.recording:
+                    if event in ("toggle", "start") and not session.recording:
+                        if before_begin is not None:
+                            before_begin()
                         session.begin_episode(episode_attrs(started))
                         notify("begin", started)
                         started += 1
-                    elif event == "toggle":
-                        session.end_episode(True)
-                        notify("end", started - 1)
+                    elif event in ("toggle", "success", "failure") and session.recording:
+                        session.end_episode(event != "failure")
+                        notify("failure" if event == "failure" else "end", started - 1)
                     elif event == "discard" and session.recording:
                         session.discard_episode()
                         notify("discard", started - 1)
-                session.tick()
+                tick = session.tick()
+                if on_tick is not None:
+                    on_tick(tick)
                 ticks += 1
                 if ticks % 100 == 0:
                     for result in session.recorder.poll():
@@ -240,6 +251,24 @@ def run_with_signals(
             results.append(result)
             notify("committed", result)
     return results
+
+
+def _viewed(on_event: Callable[[str, Any], None] | None, live: Any
+            ) -> Callable[[str, Any], None] | None:
+    """`on_event`, keeping the view's recording state and episode count up to date."""
+    if live is None:
+        return on_event
+    saved = [0]
+
+    def notify(name: str, value: Any) -> None:
+        if name in ("begin", "end", "failure", "discard"):
+            saved[0] += name in ("end", "failure")
+            live.recording, live.episodes = name == "begin", saved[0]
+            live.set_status(message=f"episode {value}: {name}")
+        if on_event is not None:
+            on_event(name, value)
+
+    return notify
 
 
 def varied_plan(rng: np.random.Generator) -> Plan:
@@ -423,14 +452,23 @@ def record_hardware(
     max_ticks: int | None = None,
     cameras: Mapping[str, str] = SIM_CAMERAS,
     accept_slow_usb: bool = False,
+    trigger_id: int | None = None,
+    view: str = "auto",
+    view_host: str = "127.0.0.1",
+    view_port: int = 0,
 ) -> list[Any]:
     """Record a person teleoperating the simulated robot through the real leader and IMU.
 
     Episodes are under signal control (SIGUSR1 start/stop, SIGUSR2 discard, Ctrl-C ends; see
-    `run_with_signals`). The recorder drops frames rather than ever stalling the real-time
-    loop; the count is stored with each episode.
+    `run_with_signals`), the episode keys when standard input is a terminal (Enter, y, n, x,
+    q: `acef.inputs.keyboard`) and, with `trigger_id`, a double squeeze of the trigger
+    (`acef.inputs.trigger`). The recorder drops frames rather than ever stalling the
+    real-time loop; the count is stored with each episode.
     """
+    from acef.inputs.keyboard import EPISODE_HELP, EpisodeKeys
+    from acef.inputs.trigger import DoubleSqueeze
     from acef.teleop.session import open_hardware_session
+    from acef.view import Status, open_view
 
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
@@ -441,10 +479,19 @@ def record_hardware(
     with contextlib.ExitStack() as stack:
         hardware = open_hardware_session(
             stack, spec, follower, leader_port, imu_port, imu_kind, calibration, config,
-            accept_slow_usb=accept_slow_usb,
+            trigger_id=trigger_id, accept_slow_usb=accept_slow_usb,
         )
         loop = hardware.loop
         loop.imu = LatchedImu(loop.imu)
+        controls: list[Any] = []
+        if sys.stdin.isatty():
+            keys = EpisodeKeys()
+            stack.callback(keys.close)
+            controls.append(keys)
+        if trigger_id is not None:
+            squeeze = DoubleSqueeze(loop.gripper_input)
+            loop.gripper_input = squeeze
+            controls.append(squeeze)
         features = frame_features(spec.dof, state_size(follower.model), tuple(cameras),
                                   image_size, joint_names=spec.arm_joints)
         env_args = sim_env_args(spec, "teleop", rate_hz, image_size, cameras, loop.dt)
@@ -452,5 +499,14 @@ def record_hardware(
         session = RecordingSession(loop, SimFrames(follower, loop.imu), recorder, rate_hz)
         attrs = {"robot": spec.name, "task": "teleop", "feedback": feedback,
                  "velocity_term": velocity_term, "leader": leader_port}
+        live = open_view(view, loop, follower, person=True, host=view_host, port=view_port,
+                         status=Status(mode=f"acef record: {spec.name} on the leader arm",
+                                       controls=EPISODE_HELP + (
+                                           " · double squeeze: start / save" if trigger_id
+                                           is not None else "")))
+        if live is not None:
+            stack.callback(live.close)
         hardware.arm()  # last: the recorder's set-up above outlasts the bus watchdog
-        return run_with_signals(session, lambda k: {**attrs, "seed": k}, on_event, max_ticks)
+        return run_with_signals(session, lambda k: {**attrs, "seed": k},
+                                _viewed(on_event, live), max_ticks, controls,
+                                live and live.publish)

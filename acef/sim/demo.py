@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +19,10 @@ from acef.feedback.spring import FeedbackConfig
 from acef.metrics.stability import feedback_correlation, stability_report
 from acef.robots.registry import get_spec
 from acef.sim.builder import RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.teleop.clock import RateClock
+from acef.teleop.loop import Tick
+from acef.view import Status, open_view
+from acef.view.web import LOOPBACK
 
 CONTACT_WINDOW_S = 0.02  # the true force is read as a 50 Hz force sensor would
 CONTACT_THRESHOLD_N = 1.0
@@ -77,8 +82,10 @@ def smoothed(signal: np.ndarray, window: int) -> np.ndarray:
     return np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="valid"), 0, padded)
 
 
-def run_scenario(system: SimTeleop, seconds: float) -> tuple[RunLog, float]:
-    """Tick the loop for `seconds` of simulated time; returns the log and the wall time."""
+def run_scenario(system: SimTeleop, seconds: float,
+                 on_tick: Callable[[Tick], None] | None = None) -> tuple[RunLog, float]:
+    """Tick the loop for `seconds` of simulated time; returns the log and the wall time.
+    `on_tick` (e.g. a live view's `publish`) sees every tick."""
     loop, rig = system.loop, system.rig
     n = round(seconds / loop.dt)
     cols = {name: np.zeros((n, 3)) for name in (
@@ -87,6 +94,8 @@ def run_scenario(system: SimTeleop, seconds: float) -> tuple[RunLog, float]:
     start = time.perf_counter()
     for i in range(n):
         tick = loop.tick()
+        if on_tick is not None:
+            on_tick(tick)
         stamps[i] = tick.time
         cols["rendered"][i] = system.workspace.direction_to_robot(tick.feedback.force)
         cols["felt"][i] = system.workspace.direction_to_robot(system.operator.hand.felt_force)
@@ -195,11 +204,26 @@ def run_demo(
     seconds: float = NOMINAL_SECONDS,
     out: Path | None = None,
     feedback: FeedbackConfig | None = None,
+    view: str = "auto",
+    view_host: str = LOOPBACK,
+    view_port: int = 0,
 ) -> dict:
+    """The scored demo; with a view (`--view web|native`) it runs in real time, to be watched."""
     spec = get_spec(robot)
     config = feedback or FeedbackConfig()
     system = build_sim_teleop(spec, ScriptedPlan(demo_plan(seconds)), feedback=config)
-    log, wall = run_scenario(system, system.duration)
+    live = open_view(view, system.loop, system.follower, person=False, host=view_host,
+                     port=view_port, status=Status(mode=f"acef demo: {spec.name}, simulated "
+                                                   "operator on the simulated leader"))
+    try:
+        if live is not None:
+            system.loop.clock = RateClock(1.0 / system.loop.dt, realtime=True)
+            system.loop.clock.start()
+        log, wall = run_scenario(system, system.duration,
+                                 live.publish if live is not None else None)
+    finally:
+        if live is not None:
+            live.close()
     summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
     telemetry = system.loop.telemetry()
     summary["stages"] = telemetry.pop("stages")

@@ -18,6 +18,8 @@ from acef.sim.demo import demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
 from acef.teleop.session import SessionResult, drive, open_hardware_session
+from acef.view import Status, open_view
+from acef.view.web import LOOPBACK
 
 HARDWARE_RATE_HZ = 500.0  # the leader's bus tops out near 700 Hz (`acef bench bus`)
 
@@ -34,18 +36,27 @@ def run_teleop(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    view: str = "auto",
+    view_host: str = LOOPBACK,
+    view_port: int = 0,
 ) -> SessionResult:
-    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware)."""
+    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware).
+    `view` (`acef.view.VIEWS`): the live view; "auto" opens one for a person on the leader."""
     spec = get_spec(robot)
     if leader_port == "sim":
         system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), feedback=feedback)
         loop = system.loop
         loop.clock = RateClock(1.0 / loop.dt, realtime=True)
+        live = open_view(view, loop, system.follower, person=False, host=view_host,
+                         port=view_port, status=Status(mode="acef teleop: the simulated "
+                                                       "operator on the simulated leader"))
         try:
             loop.clock.start()
-            return drive(loop, seconds or system.duration)
+            return drive(loop, seconds or system.duration, live and live.publish)
         finally:
             loop.stop()
+            if live is not None:
+                live.close()
     layout = TableLayout()
     follower = SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
     with contextlib.ExitStack() as stack:
@@ -53,4 +64,9 @@ def run_teleop(
             stack, spec, follower, leader_port, imu_port, imu_kind, calibration, feedback,
             trigger_id, trigger_calibration, accept_slow_usb,
         )
-        return drive(session.arm(), seconds)
+        live = open_view(view, session.loop, follower, person=True, host=view_host,
+                         port=view_port, status=Status(mode=f"acef teleop: {spec.name} on the "
+                                                       "leader arm (haptics on)"))
+        if live is not None:
+            stack.callback(live.close)
+        return drive(session.arm(), seconds, live and live.publish)

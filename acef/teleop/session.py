@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ from acef.retarget.workspace import Clutch, WorkspaceMap
 from acef.robots.spec import RobotSpec
 from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower, OrientationSource
-from acef.teleop.loop import TeleopLoop
+from acef.teleop.loop import TeleopLoop, Tick
 
 WORKSPACE_SCALE = 1.5
 
@@ -118,13 +119,17 @@ def open_hardware_session(
     return HardwareSession(loop, leader)
 
 
-def drive(loop: TeleopLoop, seconds: float | None) -> SessionResult:
-    """Tick until `seconds` of loop time (None: until Ctrl-C); the clock must be started."""
+def drive(loop: TeleopLoop, seconds: float | None,
+          on_tick: Callable[[Tick], None] | None = None) -> SessionResult:
+    """Tick until `seconds` of loop time (None: until Ctrl-C); the clock must be started.
+    `on_tick` (e.g. a live view's `publish`) sees every tick."""
     start = time.perf_counter()
     ticks, stopped_by = 0, "time"
     try:
         while seconds is None or ticks * loop.dt < seconds:
-            loop.tick()
+            tick = loop.tick()
+            if on_tick is not None:
+                on_tick(tick)
             ticks += 1
     except KeyboardInterrupt:
         stopped_by = "interrupt"

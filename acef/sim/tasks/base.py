@@ -108,6 +108,7 @@ class TaskBase:
     """
 
     name = "task"
+    instructions = ""  # one line for the person in the loop, shown in the live view
     period = 0.01
 
     def __init__(self, layout: TableLayout | None = None):

@@ -32,6 +32,7 @@ HIDDEN_GROUP = 5
 
 class BoxDragging(TaskBase):
     name = "box_dragging"
+    instructions = "Drag the block by its handle along -y; let go before the hidden line."
 
     def __init__(
         self,

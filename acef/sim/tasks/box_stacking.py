@@ -48,6 +48,7 @@ def draw_masses(rng: np.random.Generator, n: int, low: float, high: float, gap: 
 
 class BoxStacking(TaskBase):
     name = "box_stacking"
+    instructions = "Weigh the four blocks on the scale, then stack them heaviest to lightest."
 
     def __init__(
         self,

@@ -17,6 +17,7 @@ from acef.sim.tasks.base import TaskBase, add_box, place_free, yaw_quat
 
 class Lift(TaskBase):
     name = "lift"
+    instructions = "Lift the cube off the table."
 
     def __init__(
         self,

@@ -24,6 +24,7 @@ BLOCK = "practice_block"
 
 class Practice(TaskBase):
     name = "practice"
+    instructions = "Practice: grasp and weigh the block, drag it, press along the short line."
     period = 0.0
 
     def __init__(

@@ -18,6 +18,7 @@ from acef.sim.tasks.base import Contacts, TaskBase, add_box, place_free, sample_
 
 class Stack(TaskBase):
     name = "stack"
+    instructions = "Stack the red cube on the green one."
 
     def __init__(
         self,

@@ -144,6 +144,7 @@ def normal_force(contacts: Contacts, index: SceneIndex) -> float:
 
 class TableMopping(TaskBase):
     name = "table_mopping"
+    instructions = "Press along the painted line from edge to edge, at a steady speed and pressure."
     period = 0.0
 
     def __init__(

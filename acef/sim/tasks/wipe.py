@@ -27,6 +27,7 @@ from acef.sim.tasks.base import Contacts, TaskBase
 
 class Wipe(TaskBase):
     name = "wipe"
+    instructions = "Wipe the markings off the table, pressing along them."
 
     def __init__(
         self,
