@@ -157,7 +157,7 @@ class KeyboardInput:
         c = self.target.command()
         x, y, z = c.position
         grip = "closed" if c.gripper > 0.5 else "open"
-        return f"target x={x:+.3f} y={y:+.3f} z={z:+.3f} m, gripper {grip} ({why})"
+        return f"target x={x:+.4f} y={y:+.4f} z={z:+.4f} m, gripper {grip} ({why})"
 
     def press(self, key: str) -> None:
         """Apply one key (the reader thread calls this)."""

@@ -98,7 +98,7 @@ class SpaceMouseInput:
 
     def _read(self) -> None:
         """Poll the non-blocking device; pyspacemouse stamps its state when a report arrives."""
-        last = None
+        last = -1.0  # pyspacemouse's stamp before any report
         while not self._stop.is_set():
             state = self.device.read()
             if state.t != last:

@@ -8,6 +8,7 @@ control thread never computes it for the view.
 
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import dataclass
 
@@ -42,6 +43,29 @@ class Status:
             return cls(**json.loads(text)) if text else cls()
         except (ValueError, TypeError):
             return cls(message=text)
+
+
+DARK_RGB = 0.02
+
+
+def lit(model: mujoco.MjModel) -> bool:
+    """Whether anything lights the scene: an active light or the headlight."""
+    return bool(model.vis.headlight.active) or bool(np.any(model.light_active))
+
+
+def as_seen(model: mujoco.MjModel) -> mujoco.MjModel:
+    """The model as the person sees it: with every light off (the dragging task's lights-off
+    condition), every surface near black. MuJoCo's renderer would show that from the lights
+    alone; the browser's renderer adds its own environment light, so the view darkens the
+    materials of its own copy (textures dropped) and leaves only the markers (the target and
+    the cue) to be seen. The physics copy is untouched: this model is only drawn."""
+    if lit(model):
+        return model
+    dark = copy.deepcopy(model)
+    dark.geom_rgba[:, :3] = DARK_RGB
+    dark.mat_rgba[:, :3] = DARK_RGB
+    dark.geom_matid[:] = -1
+    return dark
 
 
 def marker_geoms(frame: Frame, base: np.ndarray, tcp: np.ndarray) -> list[mujoco.MjvGeom]:

@@ -26,7 +26,7 @@ import numpy as np
 
 from acef.sim.contact import ContactForce
 from acef.view.frame import SharedFrame
-from acef.view.overlay import marker_geoms, status_lines
+from acef.view.overlay import as_seen, marker_geoms, status_lines
 
 FRAME_PERIOD_S = 1.0 / 60.0
 
@@ -57,7 +57,7 @@ def view_main(config: dict[str, Any], model: mujoco.MjModel, shm_name: str,
     state_size = mujoco.mj_stateSize(model, int(mujoco.mjtState.mjSTATE_INTEGRATION))
     shared = SharedFrame(state_size, name=shm_name)  # the parent owns it and unlinks it
     try:
-        backend = _open_backend(config, model)
+        backend = _open_backend(config, as_seen(model))
     except Exception as exc:  # the parent prints it as one line and goes on without a view
         conn.send(("error", str(exc)))
         shared.close()

@@ -1,0 +1,136 @@
+"""The live view without a browser: the shared frame, the markers and panel, the dark scene,
+which view is chosen, and the web view's socket bound to loopback only."""
+
+from __future__ import annotations
+
+import urllib.request
+
+import mujoco
+import numpy as np
+import pytest
+
+from acef.robots.registry import get_spec
+from acef.robots.scene import build_scene
+from acef.sim.builder import ScriptedPlan, build_sim_teleop
+from acef.sim.demo import demo_plan
+from acef.sim.tasks import make_task
+from acef.view import choose_view
+from acef.view.frame import SLICES, SharedFrame
+from acef.view.live import LiveView
+from acef.view.overlay import ARROW_M_PER_N, Status, as_seen, lit, marker_geoms, status_lines
+
+
+def listening_addresses(port: int) -> set[str]:
+    """Local addresses of the sockets listening on `port`, from the kernel's tables."""
+    found = set()
+    for table, width in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+        with open(table) as f:
+            for line in f.readlines()[1:]:
+                local, state = line.split()[1], line.split()[3]
+                address, hex_port = local.split(":")
+                if state == "0A" and int(hex_port, 16) == port:
+                    raw = bytes.fromhex(address)
+                    if width == 8:
+                        found.add(".".join(str(b) for b in raw[::-1]))
+                    else:
+                        found.add("ipv6:" + address)
+    return found
+
+
+def _frame(target, force, text=""):
+    shared = SharedFrame(4)
+    shared.begin()
+    shared.state[:] = [1, 2, 3, 4]
+    shared.numbers[:] = 0
+    shared.numbers[SLICES["target"]] = target
+    shared.numbers[SLICES["force"]] = force
+    shared.end(text)
+    return shared
+
+
+def test_shared_frame_is_read_whole_once_and_never_mid_write():
+    writer = _frame([0.1, 0.2, 0.3], [0, 0, 0], "hello")
+    reader = SharedFrame(4, name=writer.name)
+    try:
+        frame = reader.read()
+        assert frame is not None and frame.text == "hello"
+        np.testing.assert_array_equal(frame.state, [1, 2, 3, 4])
+        np.testing.assert_array_equal(frame["target"], [0.1, 0.2, 0.3])
+        assert reader.read(after=frame.seq) is None  # nothing new
+        writer.begin()
+        writer.state[:] = 9
+        assert reader.read(tries=3) is None  # a write in progress is never read
+        writer.end()
+        later = reader.read(after=frame.seq)
+        assert later is not None and later.state[0] == 9 and later.text == "hello"
+    finally:
+        reader.close()
+        writer.close()
+
+
+def test_markers_put_the_ghost_on_the_target_and_the_arrow_along_the_cue():
+    shared = _frame([0.4, 0.1, 0.2], [0.0, 0.0, 2.0],
+                    Status(mode="m", task="stack heaviest to lightest").encode())
+    try:
+        frame = shared.read()
+        base, tcp = np.array([-0.5, 0.0, 0.9]), np.array([0.0, 0.1, 1.0])
+        ghost, arrow = marker_geoms(frame, base, tcp)
+        np.testing.assert_allclose(ghost.pos, base + [0.4, 0.1, 0.2])
+        assert arrow.type == mujoco.mjtGeom.mjGEOM_ARROW
+        # an arrow from the TCP, ARROW_M_PER_N per newton, pointing up (its z axis)
+        np.testing.assert_allclose(arrow.pos, tcp, atol=1e-6)
+        assert arrow.size[2] == pytest.approx(2.0 * ARROW_M_PER_N, rel=1e-4)
+        np.testing.assert_allclose(arrow.mat.reshape(3, 3)[:, 2], [0, 0, 1], atol=1e-6)
+        lines = status_lines(frame, contact_n=3.5)
+        assert "force cue 2.00 N" in lines[1] and "shown only: no haptics" in lines[1]
+        assert "IN CONTACT" in lines[2] and "stack heaviest to lightest" in lines
+    finally:
+        shared.close()
+    quiet = _frame([0.4, 0.1, 0.2], [0.0, 0.01, 0.0])
+    try:
+        assert len(marker_geoms(quiet.read(), base, tcp)) == 1  # no arrow for no cue
+    finally:
+        quiet.close()
+
+
+def test_the_dragging_task_with_its_lights_off_is_a_dark_scene_in_the_view():
+    spec = get_spec("panda")
+    models = {}
+    for on in (True, False):
+        scene = build_scene(spec)
+        make_task("box_dragging", lights_on=on).build(scene, np.random.default_rng(0))
+        models[on] = scene.compile()
+    assert lit(models[True]) and as_seen(models[True]) is models[True]
+    dark = as_seen(models[False])
+    assert not lit(models[False]) and dark is not models[False]
+    assert dark.geom_rgba[:, :3].max() < 0.05 and (dark.geom_matid == -1).all()
+    assert models[False].geom_rgba[:, :3].max() > 0.5  # the physics' model is untouched
+
+
+def test_auto_view_is_for_a_person_and_native_needs_a_display(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert choose_view("auto", person=False) == "none"
+    assert choose_view("auto", person=True) == "web"
+    assert choose_view("native", person=True) == "web"
+    assert "needs a display" in capsys.readouterr().err
+    monkeypatch.setenv("DISPLAY", ":99")
+    assert choose_view("auto", person=True) == "native"
+
+
+def test_the_web_view_listens_on_loopback_only_and_serves_the_page():
+    system = build_sim_teleop("panda", ScriptedPlan(demo_plan()))
+    view = LiveView("web", system.loop, system.follower)
+    try:
+        port = int(view.url.rsplit(":", 1)[1].strip("/"))
+        assert view.url == f"http://127.0.0.1:{port}/"
+        assert listening_addresses(port) == {"127.0.0.1"}
+        with urllib.request.urlopen(view.url, timeout=30) as reply:
+            assert reply.status == 200
+            assert reply.headers["Cross-Origin-Opener-Policy"] == "same-origin"
+        for _ in range(3):
+            view.publish(system.loop.tick())
+        assert view.alive
+    finally:
+        view.close()
+    assert not view.alive
