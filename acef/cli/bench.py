@@ -20,6 +20,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
                        help="bus: emulated USB latency timer (1 ms: a tuned FTDI adapter)")
     bench.add_argument("--emulator", choices=["thread", "process"], default="thread",
                        help="bus: run the emulator in a thread or its own process")
+    bench.add_argument("--rounds", type=int, default=1,
+                       help="view: how many times each condition runs (interleaved)")
     add_json(bench)
     bench.set_defaults(run=lambda args: BENCHES[args.what][1](args))
 
@@ -67,8 +69,17 @@ def _tick(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    from acef.view.bench import bench_view, format_rows
+
+    rows = bench_view(args.seconds, args.robot or "panda", args.rounds)
+    print_json(rows) if args.json else print(format_rows(rows))
+    return 0
+
+
 BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "ik": ("augmented IK vs plain mink", _ik),
     "bus": ("Dynamixel loop rate through the emulator", _bus),
     "tick": ("the teleop loop's stages on the demo", _tick),
+    "view": ("missed deadlines without and with the live view (and a browser)", _view),
 }

@@ -79,7 +79,7 @@ class TerminalSession:
             if self.process.poll() is not None:
                 break
             time.sleep(0.1)
-        raise TimeoutError(f"no '{pattern}' ×{count} from acef; it printed:\n{self.output}")
+        raise TimeoutError(f"no '{pattern}' (x{count}) from acef; it printed:\n{self.output}")
 
     def close(self, timeout_s: float = 30.0) -> int:
         """q, then a wait; killed if it does not end."""

@@ -103,11 +103,12 @@ class LiveView:
         """Change the panel's text (mode, task, controls, message); sent with the next frame."""
         self.status = Status(**{**self.status.__dict__, **fields})
 
-    def publish(self, tick: Any) -> None:
-        """After a tick: a frame for the view if 1/60 s has passed (else nothing)."""
+    def publish(self, tick: Any) -> bool:
+        """After a tick: a frame for the view if 1/60 s has passed (else nothing); True when
+        it wrote one."""
         now = time.perf_counter()
         if now < self._next:
-            return
+            return False
         self._next = now + PUBLISH_PERIOD_S
         clock = self.loop.clock
         start, ticks = self._rate
@@ -130,6 +131,7 @@ class LiveView:
         numbers[SLICES["haptics"].start] = float(getattr(self.loop, "haptics", True))
         numbers[SLICES["sim_time"].start] = tick.time
         frame.end(self.status.encode())
+        return True
 
     @property
     def alive(self) -> bool:
