@@ -128,8 +128,19 @@ def test_the_web_view_listens_on_loopback_only_and_serves_the_page():
         with urllib.request.urlopen(view.url, timeout=30) as reply:
             assert reply.status == 200
             assert reply.headers["Cross-Origin-Opener-Policy"] == "same-origin"
-        for _ in range(3):
-            view.publish(system.loop.tick())
+        tick = system.loop.tick()
+        assert view.publish(tick)
+        reader = SharedFrame(view.frame.state_size, name=view.frame.name)
+        try:
+            frame = reader.read()
+        finally:
+            reader.close()
+        np.testing.assert_array_equal(frame["target"], tick.ee_target)
+        np.testing.assert_allclose(frame["force"], system.workspace.direction_to_robot(
+            tick.feedback.force))
+        assert frame["factor"][0] == tick.feedback.factor and frame["sim_time"][0] == tick.time
+        assert frame["clutch"][0] == 1.0 and frame["haptics"][0] == 1.0
+        assert Status.decode(frame.text).mode == ""
         assert view.alive
     finally:
         view.close()

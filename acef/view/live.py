@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from acef.errors import InputError
-from acef.view.frame import SLICES, SharedFrame
+from acef.view.frame import SharedFrame
 from acef.view.native import display_available
 from acef.view.overlay import Status
 from acef.view.web import LOOPBACK
@@ -66,6 +66,9 @@ class LiveView:
         self._next = 0.0
         self._rate = (time.perf_counter(), 0)
         self._rate_hz = 0.0
+        self._text = self.status.encode()
+        self._clutch = getattr(loop, "clutch", None)
+        self._haptics = float(getattr(loop, "haptics", True))
         workspace = getattr(getattr(loop, "spring", None), "workspace", None)
         self._to_robot = workspace.direction_to_robot if workspace is not None else (lambda v: v)
         config = {
@@ -102,10 +105,11 @@ class LiveView:
     def set_status(self, **fields: str) -> None:
         """Change the panel's text (mode, task, controls, message); sent with the next frame."""
         self.status = Status(**{**self.status.__dict__, **fields})
+        self._text = self.status.encode()
 
     def publish(self, tick: Any) -> bool:
         """After a tick: a frame for the view if 1/60 s has passed (else nothing); True when
-        it wrote one."""
+        it wrote one. The numbers go in as one list, in `FIELDS` order."""
         now = time.perf_counter()
         if now < self._next:
             return False
@@ -115,22 +119,16 @@ class LiveView:
         if now - start >= 0.5:
             self._rate_hz = (clock.ticks - ticks) / (now - start)
             self._rate = (now, clock.ticks)
-        frame, numbers = self.frame, self.frame.numbers
+        target, force = tick.ee_target, self._to_robot(tick.feedback.force)
+        engaged = self._clutch is None or self._clutch.engaged
+        frame = self.frame
         frame.begin()
         mujoco.mj_getState(self.model, self.data, frame.state, self._sig)
-        numbers[SLICES["target"]] = tick.ee_target
-        numbers[SLICES["force"]] = self._to_robot(tick.feedback.force)
-        clutch = getattr(self.loop, "clutch", None)
-        numbers[SLICES["factor"].start] = tick.feedback.factor
-        numbers[SLICES["gripper"].start] = tick.gripper
-        numbers[SLICES["clutch"].start] = 1.0 if clutch is None or clutch.engaged else 0.0
-        numbers[SLICES["rate_hz"].start] = self._rate_hz
-        numbers[SLICES["misses"].start] = clock.misses
-        numbers[SLICES["recording"].start] = float(self.recording)
-        numbers[SLICES["episodes"].start] = self.episodes
-        numbers[SLICES["haptics"].start] = float(getattr(self.loop, "haptics", True))
-        numbers[SLICES["sim_time"].start] = tick.time
-        frame.end(self.status.encode())
+        frame.numbers[:] = [
+            target[0], target[1], target[2], force[0], force[1], force[2],
+            tick.feedback.factor, tick.gripper, float(engaged), self._rate_hz, clock.misses,
+            float(self.recording), self.episodes, self._haptics, tick.time]
+        frame.end(self._text)
         return True
 
     @property
