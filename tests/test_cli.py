@@ -140,7 +140,9 @@ def test_cli_defaults_are_the_librarys():
          {"task": "task", "episodes": "episodes", "robot": "robot", "seed": "seed"}),
         (parsed("record", "--out", "d"), defaults(record_sim),
          {"rate": "rate_hz", "seed": "seed", "velocity_term": "velocity_term"}),
-        (parsed("teleop"), defaults(run_teleop), {"rate": "rate_hz", "imu": "imu_port"}),
+        (parsed("teleop"), defaults(run_teleop), {"rate": "rate_hz", "imu": "imu_port",
+                                                  "view": "view", "view_host": "view_host",
+                                                  "view_port": "view_port"}),
     ]
     for cli, library, names in pairs:
         for option, parameter in names.items():

@@ -3,6 +3,7 @@ which view is chosen, and the web view's socket bound to loopback only."""
 
 from __future__ import annotations
 
+import socket
 import urllib.request
 
 import mujoco
@@ -74,13 +75,17 @@ def test_markers_put_the_ghost_on_the_target_and_the_arrow_along_the_cue():
     try:
         frame = shared.read()
         base, tcp = np.array([-0.5, 0.0, 0.9]), np.array([0.0, 0.1, 1.0])
-        ghost, arrow = marker_geoms(frame, base, tcp)
+        ghost, shaft, head = marker_geoms(frame, base, tcp)
         np.testing.assert_allclose(ghost.pos, base + [0.4, 0.1, 0.2])
-        assert arrow.type == mujoco.mjtGeom.mjGEOM_ARROW
-        # an arrow from the TCP, ARROW_M_PER_N per newton, pointing up (its z axis)
-        np.testing.assert_allclose(arrow.pos, tcp, atol=1e-6)
-        assert arrow.size[2] == pytest.approx(2.0 * ARROW_M_PER_N, rel=1e-4)
-        np.testing.assert_allclose(arrow.mat.reshape(3, 3)[:, 2], [0, 0, 1], atol=1e-6)
+        assert shaft.type == mujoco.mjtGeom.mjGEOM_CYLINDER
+        assert head.type == mujoco.mjtGeom.mjGEOM_ARROW
+        # from the TCP, ARROW_M_PER_N per newton, pointing up (each geom's z axis)
+        tip = tcp + [0, 0, 2.0 * ARROW_M_PER_N]
+        np.testing.assert_allclose(shaft.pos - shaft.size[2] * np.array([0, 0, 1]), tcp,
+                                   atol=1e-6)  # a cylinder is placed at its middle
+        np.testing.assert_allclose(head.pos + [0, 0, head.size[2]], tip, atol=1e-6)
+        for geom in (shaft, head):
+            np.testing.assert_allclose(geom.mat.reshape(3, 3)[:, 2], [0, 0, 1], atol=1e-6)
         lines = status_lines(frame, contact_n=3.5)
         assert "force cue 2.00 N" in lines[1] and "shown only: no haptics" in lines[1]
         assert "IN CONTACT" in lines[2] and "stack heaviest to lightest" in lines
@@ -116,6 +121,18 @@ def test_auto_view_is_for_a_person_and_native_needs_a_display(monkeypatch, capsy
     assert "needs a display" in capsys.readouterr().err
     monkeypatch.setenv("DISPLAY", ":99")
     assert choose_view("auto", person=True) == "native"
+
+
+def test_a_taken_port_is_one_clear_error():
+    from acef.errors import InputError
+
+    system = build_sim_teleop("panda", ScriptedPlan(demo_plan()))
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(InputError, match=f"could not serve on 127.0.0.1:{port}.*--view-port"):
+            LiveView("web", system.loop, system.follower, port=port)
 
 
 def test_the_web_view_listens_on_loopback_only_and_serves_the_page():

@@ -109,6 +109,12 @@ def _record(args: argparse.Namespace) -> int:
         )
         print(f"committed {sum(r.number is not None for r in results)} episodes to {args.out}")
         return 0
+    if args.view not in ("auto", "none"):
+        from acef.errors import InputError
+
+        raise InputError("--view shows a person's session (--input keyboard|spacemouse or "
+                         "--leader PORT); to watch the simulated operator, use "
+                         "'acef demo --view web'")
     summary = record_sim(
         args.robot, args.task, args.episodes, args.out, feedback=feedback,
         velocity_term=args.velocity_term, rate_hz=args.rate, image_size=size, seed=args.seed,

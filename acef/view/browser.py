@@ -30,6 +30,7 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
          "--enable-unsafe-swiftshader"]
 SIZE = (960, 640)
 URL = re.compile(r"live view: (http://\S+)")
+SCREENSHOT_TIMEOUT_MS = 180_000  # a busy machine takes long to hand over a frame
 
 
 class TerminalSession:
@@ -119,7 +120,8 @@ def pixels(page: object, path: str | Path | None = None) -> np.ndarray:
 
     from PIL import Image
 
-    png = page.screenshot(path=None if path is None else str(path))  # type: ignore[attr-defined]
+    png = page.screenshot(  # type: ignore[attr-defined]
+        path=None if path is None else str(path), timeout=SCREENSHOT_TIMEOUT_MS)
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
 
 

@@ -48,7 +48,7 @@ def camera_for(base: np.ndarray, home_tcp: np.ndarray) -> dict:
     """From behind the robot's base and to its right, above, looking at the workspace: the
     keyboard's and the SpaceMouse's "away" (+x) points into the screen."""
     lookat = base + np.array([home_tcp[0] * 0.8, 0.0, max(home_tcp[2] * 0.5, 0.1)])
-    return {"lookat": lookat.tolist(), "distance": 1.7, "azimuth": 55.0, "elevation": -28.0}
+    return {"lookat": lookat.tolist(), "distance": 1.7, "azimuth": 55.0, "elevation": -22.0}
 
 
 class LiveView:

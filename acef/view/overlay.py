@@ -20,8 +20,9 @@ from acef.view.frame import Frame
 GHOST_RADIUS_M = 0.02
 GHOST_RGBA = np.array([0.1, 0.9, 0.3, 0.45], dtype=np.float32)
 ARROW_RGBA = np.array([1.0, 0.45, 0.0, 1.0], dtype=np.float32)
-ARROW_M_PER_N = 0.05  # 4 N, the cue's cap by default, is a 20 cm arrow
+ARROW_M_PER_N = 0.08  # 4 N, the cue's cap by default, is a 32 cm arrow: it clears the hand
 ARROW_WIDTH_M = 0.012
+HEAD_M = 0.06
 MIN_FORCE_N = 0.05
 
 
@@ -69,7 +70,8 @@ def as_seen(model: mujoco.MjModel) -> mujoco.MjModel:
 
 
 def marker_geoms(frame: Frame, base: np.ndarray, tcp: np.ndarray) -> list[mujoco.MjvGeom]:
-    """The ghost target at base + target, and the force arrow from the TCP (world frame)."""
+    """The ghost target at base + target, and the force arrow from the TCP (world frame):
+    a shaft and a head, `ARROW_M_PER_N` long per newton."""
     ghost = mujoco.MjvGeom()
     mujoco.mjv_initGeom(ghost, int(mujoco.mjtGeom.mjGEOM_SPHERE),
                         np.full(3, GHOST_RADIUS_M), base + frame["target"], np.eye(3).ravel(),
@@ -78,12 +80,18 @@ def marker_geoms(frame: Frame, base: np.ndarray, tcp: np.ndarray) -> list[mujoco
     force = frame["force"]
     magnitude = float(np.linalg.norm(force))
     if magnitude > MIN_FORCE_N:
-        arrow = mujoco.MjvGeom()
-        mujoco.mjv_initGeom(arrow, int(mujoco.mjtGeom.mjGEOM_ARROW), np.zeros(3), np.zeros(3),
-                            np.eye(3).ravel(), ARROW_RGBA)
-        mujoco.mjv_connector(arrow, int(mujoco.mjtGeom.mjGEOM_ARROW), ARROW_WIDTH_M, tcp,
-                             tcp + ARROW_M_PER_N * force)
-        geoms.append(arrow)
+        tip = tcp + ARROW_M_PER_N * force
+        head = tip - min(HEAD_M, 0.5 * ARROW_M_PER_N * magnitude) * force / magnitude
+        # a cylinder shaft and an arrow for the head: renderers agree on a cylinder's length
+        # (the browser's draws arrows at half length)
+        parts = ((mujoco.mjtGeom.mjGEOM_CYLINDER, ARROW_WIDTH_M, tcp, head),
+                 (mujoco.mjtGeom.mjGEOM_ARROW, 2 * ARROW_WIDTH_M, head, tip))
+        for kind, width, start, end in parts:
+            geom = mujoco.MjvGeom()
+            mujoco.mjv_initGeom(geom, int(kind), np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                                ARROW_RGBA)
+            mujoco.mjv_connector(geom, int(kind), width, start, end)
+            geoms.append(geom)
     return geoms
 
 

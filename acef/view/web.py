@@ -17,6 +17,7 @@ start (and the view test checks the bound address), never silently exposes the v
 # no `from __future__ import annotations`: the studio reads the handlers' annotations
 
 import threading
+import time
 
 import mujoco
 
@@ -101,13 +102,14 @@ class WebView:
         config = viewer_protocol.ViewerConfig(title=title, gfx="web", http_port=port,
                                               open_browser=False)
         self.handle = launch_web.launch(config, plugins=[self.overlay])
-        if not started.wait(START_TIMEOUT_S) or not self.handle.is_running():
-            try:
-                self.handle.close()
-            except (OSError, RuntimeError) as exc:
-                raise InputError(f"the web view could not serve on {host}:{port or 'a free port'}"
-                                 f" ({exc}): choose another --view-port") from exc
-            raise InputError("the web view did not start")
+        deadline = time.monotonic() + START_TIMEOUT_S
+        try:  # a viewer thread that failed (a port taken) re-raises in is_running
+            while not started.wait(0.1):
+                if not self.handle.is_running() or time.monotonic() > deadline:
+                    raise InputError("the web view did not start")
+        except (OSError, RuntimeError) as exc:
+            raise InputError(f"the web view could not serve on {host}:{port or 'a free port'} "
+                             f"({exc}): choose another --view-port") from exc
         self.model = model
         self.data = mujoco.MjData(model)
         self.handle.set_model(model, data=self.data)
