@@ -3,6 +3,8 @@ which view is chosen, and the web view's socket bound to loopback only."""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import socket
 import urllib.request
 
@@ -21,20 +23,26 @@ from acef.view.live import LiveView
 from acef.view.overlay import ARROW_M_PER_N, Status, as_seen, lit, marker_geoms, status_lines
 
 
-def listening_addresses(port: int) -> set[str]:
-    """Local addresses of the sockets listening on `port`, from the kernel's tables."""
+def listening_addresses(pid: int) -> set[str]:
+    """Local addresses of the TCP sockets process `pid` listens on, from the kernel's tables
+    (only that process's sockets: another program may listen on the same port over IPv6)."""
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        with contextlib.suppress(OSError):
+            link = os.readlink(f"/proc/{pid}/fd/{fd}")
+            if link.startswith("socket:["):
+                inodes.add(link[8:-1])
     found = set()
-    for table, width in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
         with open(table) as f:
             for line in f.readlines()[1:]:
-                local, state = line.split()[1], line.split()[3]
-                address, hex_port = local.split(":")
-                if state == "0A" and int(hex_port, 16) == port:
+                fields = line.split()
+                address, hex_port = fields[1].split(":")
+                if fields[3] == "0A" and fields[9] in inodes:
                     raw = bytes.fromhex(address)
-                    if width == 8:
-                        found.add(".".join(str(b) for b in raw[::-1]))
-                    else:
-                        found.add("ipv6:" + address)
+                    host = (".".join(str(b) for b in raw[::-1]) if len(raw) == 4
+                            else "ipv6:" + address)
+                    found.add(f"{host}:{int(hex_port, 16)}")
     return found
 
 
@@ -141,7 +149,7 @@ def test_the_web_view_listens_on_loopback_only_and_serves_the_page():
     try:
         port = int(view.url.rsplit(":", 1)[1].strip("/"))
         assert view.url == f"http://127.0.0.1:{port}/"
-        assert listening_addresses(port) == {"127.0.0.1"}
+        assert listening_addresses(view.process.pid) == {f"127.0.0.1:{port}"}
         with urllib.request.urlopen(view.url, timeout=30) as reply:
             assert reply.status == 200
             assert reply.headers["Cross-Origin-Opener-Policy"] == "same-origin"
