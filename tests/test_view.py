@@ -170,3 +170,18 @@ def test_the_web_view_listens_on_loopback_only_and_serves_the_page():
     finally:
         view.close()
     assert not view.alive
+
+
+def test_cli_refuses_a_view_without_a_person_and_a_task_on_the_leader_path(tmp_path):
+    import subprocess
+    import sys
+
+    def acef(*args):
+        return subprocess.run([sys.executable, "-m", "acef.cli", *args], capture_output=True,
+                              text=True, timeout=120)
+
+    run = acef("record", "--out", str(tmp_path / "d"), "--view", "web")
+    assert run.returncode == 2 and "--view shows a person's session" in run.stderr
+    assert not (tmp_path / "d").exists()
+    run = acef("teleop", "--task", "lift")
+    assert run.returncode == 2 and "--task needs --input keyboard|spacemouse" in run.stderr

@@ -51,6 +51,9 @@ def _teleop(args: argparse.Namespace) -> int:
 
     if args.leader == "sim" and args.trigger_id is not None:
         raise InputError("--trigger-id needs a real leader (--leader PORT)")
+    if args.input == "leader" and (args.task or args.task_option):
+        raise InputError("--task needs --input keyboard|spacemouse (the leader's session runs "
+                         "the free-space scene)")
     view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
         if args.input != "leader":

@@ -42,6 +42,7 @@ from acef.sim.follower import SimFollower, substeps_for
 from acef.sim.tasks import make_task
 from acef.teleop.interfaces import OrientationSource
 from acef.teleop.loop import TeleopLoop, Tick
+from acef.view.web import LOOPBACK
 
 # A task from the task suite may carry a plan for the simulated operator under this name:
 # `operator_plan(home, table, rng) -> RobotWaypoints` (robot frame, as `demo_plan`'s plan).
@@ -454,7 +455,7 @@ def record_hardware(
     accept_slow_usb: bool = False,
     trigger_id: int | None = None,
     view: str = "auto",
-    view_host: str = "127.0.0.1",
+    view_host: str = LOOPBACK,
     view_port: int = 0,
 ) -> list[Any]:
     """Record a person teleoperating the simulated robot through the real leader and IMU.
