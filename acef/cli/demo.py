@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from acef.cli.options import add_feedback, add_hand, add_robot, feedback_config
+from acef.cli.options import add_feedback, add_hand, add_robot, add_view, feedback_config
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -25,6 +25,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
     demo.add_argument("--trials", type=int, default=1,
                       help="with --hand glove: seeded can-lift trials to run")
     demo.add_argument("--seed", type=int, default=0, help="with --hand glove: the first seed")
+    add_view(demo)
     demo.set_defaults(run=_demo)
 
 
@@ -34,7 +35,8 @@ def _demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.hand == "glove":
         return _glove_demo(args, out)
-    summary = run_demo(args.robot, args.seconds, out, feedback_config(args))
+    summary = run_demo(args.robot, args.seconds, out, feedback_config(args), view=args.view,
+                       view_host=args.view_host, view_port=args.view_port)
     print(format_summary(summary))
     print(f"wrote {out / 'summary.json'} and {out / 'demo.png'}")
     return 0
