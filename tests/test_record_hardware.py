@@ -28,6 +28,7 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
     )
     path = calibration.save(tmp_path / "leader.json")
     events: list[tuple[str, object]] = []
+    timers: list[threading.Timer] = []
     pid = os.getpid()
 
     def on_event(name: str, value: object) -> None:
@@ -38,15 +39,20 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
         for delay, sig in [(0.3, signal.SIGUSR1), (1.3, signal.SIGUSR1), (1.6, signal.SIGUSR1),
                            (2.0, signal.SIGUSR2), (2.3, signal.SIGUSR1), (3.3, signal.SIGUSR1),
                            (3.8, signal.SIGINT)]:
-            threading.Timer(delay, os.kill, (pid, sig)).start()
+            timers.append(threading.Timer(delay, os.kill, (pid, sig)))
+            timers[-1].start()
 
     with DynamixelEmulator((1, 2, 3), plant) as emulator:
         port = emulator.port
-        record_hardware(
-            "panda", emulator.port, tmp_path / "data", calibration=str(path),
-            image_size=(64, 64), loop_hz=500.0, on_event=on_event, max_ticks=20_000,
-            view="none",
-        )
+        try:
+            record_hardware(
+                "panda", emulator.port, tmp_path / "data", calibration=str(path),
+                image_size=(64, 64), loop_hz=500.0, on_event=on_event, max_ticks=20_000,
+                view="none",
+            )
+        finally:  # a session that stopped early must not leave signals for the test runner
+            for timer in timers:
+                timer.cancel()
         torque = [emulator.register(i, "torque_enable") for i in (1, 2, 3)]
     names = [name for name, _ in events]
     assert names[:1] == ["ready"]
