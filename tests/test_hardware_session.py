@@ -106,7 +106,7 @@ def test_teleop_refuses_a_slow_usb_adapter_unless_accepted(tmp_path, leader) -> 
     emulator, calibration = leader
     env, timer = _slow_usb(tmp_path, emulator.port, 16)
     args = ("teleop", "--leader", emulator.port, "--calibration", str(calibration),
-            "--seconds", "0.3")
+            "--seconds", "0.3", "--view", "none")
     refused = _acef(*args, env=env)
     assert refused.returncode == 2, refused.stderr
     lines = refused.stderr.splitlines()
@@ -148,7 +148,8 @@ def test_session_arms_the_leader_after_a_slow_imu(kind: str, leader) -> None:
     def attempt() -> tuple[subprocess.CompletedProcess[str], PtyEmulator]:
         with IMUS[kind](start_delay_s=IMU_SLOW_START_S) as imu:
             return _acef("teleop", "--leader", emulator.port, "--calibration", str(calibration),
-                         "--imu", imu.port, "--imu-kind", kind, "--seconds", "0.4"), imu
+                         "--imu", imu.port, "--imu-kind", kind, "--seconds", "0.4",
+                         "--view", "none"), imu
 
     run, imu = _unless_starved(attempt)
     assert run.returncode == 0, run.stderr
@@ -176,7 +177,7 @@ def test_a_stale_imu_mid_session_stops_it_with_torque_off(leader) -> None:
 
             threading.Thread(target=pause_once_armed, daemon=True).start()
             run = _acef("teleop", "--leader", emulator.port, "--calibration", str(calibration),
-                        "--imu", imu.port, "--imu-kind", kind, "--seconds", "20")
+                        "--imu", imu.port, "--imu-kind", kind, "--seconds", "20", "--view", "none")
             done.set()
             return run, imu
 

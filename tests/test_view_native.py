@@ -46,10 +46,11 @@ def test_native_view_opens_a_window_that_shows_the_robot_moving(display):
     try:
         assert view.url == ""
         frames = []
-        for second in range(8):  # the demo plan's first 8 s, at the view's pace
-            end = time.monotonic() + 1.0
-            while time.monotonic() < end:
+        start = time.monotonic()
+        for second in range(8):  # the demo plan's first 8 s in real time, however fast ticks are
+            while system.loop.sim_time < second + 1.0:
                 view.publish(system.loop.tick())
+                time.sleep(max(0.0, system.loop.sim_time - (time.monotonic() - start)))
             if second in (3, 7):
                 frames.append(grab(display))
         assert view.alive
