@@ -83,18 +83,6 @@ def test_record_info_export_replay(tmp_path):
     assert "Traceback" not in missing.stderr
 
 
-def test_scripted_demos_train_and_eval(tmp_path):
-    data, ckpt = tmp_path / "lift", tmp_path / "policy.pt"
-    made = acef("dataset", "scripted-lift", str(data), "--episodes", "2")
-    assert made.returncode == 0, made.stderr
-    trained = acef("train", str(data), "--steps", "20", "--out", str(ckpt), "--log-every", "10")
-    assert trained.returncode == 0, trained.stderr
-    assert ckpt.is_file()
-    evaluated = acef("eval", str(ckpt), "--task", "lift", "--episodes", "1", "--horizon", "1")
-    assert evaluated.returncode == 0, evaluated.stderr
-    assert "success" in evaluated.stdout
-
-
 def test_user_errors_are_one_line_and_bugs_keep_their_traceback(capsys):
     def bad_input(_):
         raise InputError("unknown robot 'franka'; registered robots: panda")
@@ -133,13 +121,16 @@ def test_cli_defaults_are_the_librarys():
     pairs = [
         (parsed("experiment", "imitation"), defaults(run_imitation_experiment),
          {"demos": "n_demos", "steps": "steps", "episodes": "episodes", "seed": "seed",
-          "out": "out_dir"}),
+          "out": "out_dir", "config": "config", "senses": "senses", "paper": "paper"}),
         (parsed("train", "d"), defaults(train),
-         {"steps": "steps", "out": "out_ckpt", "log_every": "log_every", "device": "device"}),
+         {"steps": "steps", "out": "out_ckpt", "log_every": "log_every", "device": "device",
+          "force": "force", "cameras": "cameras", "privileged": "privileged"}),
         (parsed("eval", "c"), defaults(evaluate),
-         {"task": "task", "episodes": "episodes", "robot": "robot", "seed": "seed"}),
+         {"task": "task", "episodes": "episodes", "robot": "robot", "seed": "seed",
+          "videos": "videos"}),
         (parsed("record", "--out", "d"), defaults(record_sim),
-         {"rate": "rate_hz", "seed": "seed", "velocity_term": "velocity_term"}),
+         {"rate": "rate_hz", "seed": "seed", "velocity_term": "velocity_term",
+          "operator": "operator", "successes": "successes", "max_seconds": "max_seconds"}),
         (parsed("teleop"), defaults(run_teleop), {"rate": "rate_hz", "imu": "imu_port"}),
     ]
     for cli, library, names in pairs:

@@ -1,146 +1,197 @@
-"""acef.learn: ACT on scripted Lift demonstrations, on the CPU, in a few minutes.
+"""acef.learn on what `acef record` wrote: the user's path, record → train → eval, at tiny
+sizes, and the messages for bad input. Needs the optional `learn` extra (torch).
 
-The expensive parts (20 demonstrations, one training run) are module fixtures shared by the
-tests that need them. Needs the optional `learn` extra (torch); skipped without it.
+The dataset is the session fixture `lift_recording` (conftest.py): two Lift episodes by the
+task-solving operator with 32×32 cameras. Whether a policy learns the task is measured by
+`acef bench learn`, not here (it takes an hour on two cores).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
 
+from conftest import acef_cli  # noqa: E402
+
 from acef.errors import InputError  # noqa: E402
 from acef.experiments.imitation import run_imitation_experiment  # noqa: E402
 from acef.learn.act import ACT, TemporalEnsembler, act_loss, tiny_config  # noqa: E402
-from acef.learn.data import DemoDataset  # noqa: E402
-from acef.learn.evaluate import (  # noqa: E402
-    EVAL_SEED,
-    ConstantPolicy,
-    RandomPolicy,
-    evaluate,
-    evaluate_policy,
-)
-from acef.learn.scripted import CONTACT_FACTOR, scripted_lift_demos  # noqa: E402
-from acef.learn.sim import Instance  # noqa: E402
-from acef.learn.teleop import teleop_demos  # noqa: E402
+from acef.learn.data import DemoDataset, resize_images  # noqa: E402
+from acef.learn.evaluate import PARTIAL, ConstantPolicy, evaluate, summarise  # noqa: E402
 from acef.learn.train import load_checkpoint, load_policy, log_path, train  # noqa: E402
-from acef.record.hdf5 import DatasetReader, dataset_info  # noqa: E402
-
-TRAIN_STEPS = 800
+from acef.record import DatasetReader, DatasetWriter  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def lift_demos(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    return scripted_lift_demos(20, tmp_path_factory.mktemp("lift20"), seed=0, progress=False)
-
-
-@pytest.fixture(scope="module")
-def few_demos(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    return scripted_lift_demos(3, tmp_path_factory.mktemp("lift3"), seed=500, feedback=False,
-                               progress=False)
-
-
-@pytest.fixture(scope="module")
-def trained(lift_demos: dict, tmp_path_factory: pytest.TempPathFactory) -> dict:
+def trained(lift_recording, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The tiny ACT with its default inputs, 120 steps on the recording."""
+    path, _ = lift_recording
     ckpt = tmp_path_factory.mktemp("ckpt") / "policy.pt"
-    return train(lift_demos["path"], "tiny", TRAIN_STEPS, ckpt, log_every=100, threads=1,
-                 progress=False)
+    return train(path, "tiny", 120, ckpt, log_every=20, threads=1, progress=False)
 
 
-def test_scripted_demos_are_successful_acef_datasets(lift_demos: dict) -> None:
-    info = dataset_info(lift_demos["path"])
-    assert info["episodes"] == 20 and info["successes"] == 20
-    assert lift_demos["attempts"] >= 20 and lift_demos["seeds"][0] == 0
-    assert not any(k.startswith("camera/") for k in info["features"])
-    with DatasetReader(lift_demos["path"]) as reader:
-        ep = reader.read_episode(0)
-        assert reader.env_args["env_kwargs"]["record_hz"] == 20.0
-        assert reader.episode_attrs(0)["feedback"] is True
-    frames = ep["frames"]
-    np.testing.assert_array_equal(
-        ep["actions"], np.concatenate([frames["action/q_target"], frames["action/gripper"]], 1))
-    assert frames["object/pose"].shape[1] == 4
-    # the gripper closes once and stays closed; the cube ends up lifted
-    assert frames["action/gripper"][0, 0] == 0.0 and frames["action/gripper"][-1, 0] == 1.0
-    assert frames["object/pose"][-1, 2] > frames["object/pose"][0, 2] + 0.04
+def test_record_train_eval_is_one_path(lift_recording, tmp_path):
+    """`acef train` on exactly what `acef record` wrote, then `acef eval` from the checkpoint
+    alone: the task, the robot and the inputs travel with it."""
+    path, _ = lift_recording
+    ckpt = tmp_path / "p.pt"
+    trained = acef_cli("train", str(path), "--policy", "act", "--config", "tiny", "--steps",
+                       "20", "--log-every", "10", "--out", str(ckpt))
+    assert trained.returncode == 0, trained.stderr[-3000:]
+    fit = json.loads(trained.stdout)
+    assert (fit["task"], fit["robot"], fit["episodes"]) == ("lift", "panda", 2)
+    # the paper's inputs, plus the force channels: the recording had feedback on
+    assert fit["inputs"] == {"state": ["robot/qpos", "robot/gripper", "force/tracking_error",
+                                       "force/tracking_factor"],
+                             "cameras": ["camera/agentview", "camera/wrist"]}
+    assert Path(fit["loss_plot"]).stat().st_size > 5000 and "step 20/20" in trained.stderr
+    evaluated = acef_cli("eval", str(ckpt), "--episodes", "1", "--horizon", "1")
+    assert evaluated.returncode == 0, evaluated.stderr[-3000:]
+    out = evaluated.stdout
+    assert "lift on panda: " in out and "rollouts succeeded" in out and "Wilson 95 %" in out
+    videos = sorted((tmp_path / "p_videos").glob("*.mp4"))
+    assert len(videos) == 1 and f"video {videos[0]}" in out
+    refused = acef_cli("eval", str(ckpt), "--task", "stack", "--episodes", "1")
+    assert refused.returncode == 2
+    assert "trained on task 'lift' with robot 'panda'" in refused.stderr
+    assert "Traceback" not in refused.stderr
 
 
-def test_training_loss_falls_on_a_few_demos(few_demos: dict, tmp_path) -> None:
-    out = train(few_demos["path"], "tiny", 60, tmp_path / "p.pt", log_every=20, threads=1,
-                progress=False)
-    log = [json.loads(line) for line in log_path(tmp_path / "p.pt").read_text().splitlines()]
-    assert [r["step"] for r in log] == [20, 40, 60]
+def test_training_learns_the_recorded_actions(trained, lift_recording):
+    """Against the data's mean action (what an untrained network outputs), the trained policy
+    predicts the demonstrations' next actions far better, from their own observations."""
+    path, _ = lift_recording
+    log = [json.loads(line) for line in log_path(trained["ckpt"]).read_text().splitlines()]
+    assert [r["step"] for r in log] == [20, 40, 60, 80, 100, 120]
     assert log[-1]["loss"] < 0.5 * log[0]["loss"]
-    assert out["final"]["loss"] < 0.2 * out["first_loss"]
-    assert out["episodes"] == 3
+    policy = load_policy(trained["ckpt"])
+    mean = ConstantPolicy(policy).act({})
+    keys = [*policy.state_slices, *policy.camera_keys]
+    errors, baseline = [], []
+    with DatasetReader(path) as reader:
+        for k in reader:
+            frames = reader.read_episode(k)["frames"]
+            actions = np.concatenate([frames["action/q_target"], frames["action/gripper"]], 1)
+            for t in range(0, len(actions), 5):
+                chunk = policy.predict_chunk({key: frames[key][t] for key in keys})
+                errors.append(np.abs(chunk[0] - actions[t]).mean())
+                baseline.append(np.abs(mean - actions[t]).mean())
+    assert np.mean(errors) < 0.5 * np.mean(baseline), (np.mean(errors), np.mean(baseline))
 
 
-def test_checkpoint_reloads_to_identical_actions(trained: dict, lift_demos: dict) -> None:
+def test_checkpoint_reloads_to_identical_actions(trained, lift_recording):
+    path, _ = lift_recording
     a, b = load_policy(trained["ckpt"]), load_policy(trained["ckpt"])
-    with DatasetReader(lift_demos["path"]) as reader:
-        frames = reader.read_episode(3)["frames"]
+    with DatasetReader(path) as reader:
+        frames = reader.read_episode(0)["frames"]
     for t in (0, 10, 30):
-        obs = {k: frames[k][t] for k in a.state_slices}
+        obs = {k: frames[k][t] for k in [*a.state_slices, *a.camera_keys]}
         np.testing.assert_array_equal(a.predict_chunk(obs), b.predict_chunk(obs))
         np.testing.assert_array_equal(a.act(obs), b.act(obs))
     payload = load_checkpoint(trained["ckpt"])
-    assert payload["step"] == TRAIN_STEPS and payload["optimizer"]["state"]
+    assert payload["step"] == 120 and payload["optimizer"]["state"]
+    assert (payload["task"], payload["robot"]) == ("lift", "panda")
 
 
-def test_resume_continues_exactly(few_demos: dict, tmp_path) -> None:
-    straight = train(few_demos["path"], "tiny", 20, tmp_path / "a.pt", log_every=5, threads=1,
+def test_resume_continues_exactly(lift_recording, tmp_path):
+    path, _ = lift_recording
+    straight = train(path, "tiny", 12, tmp_path / "a.pt", log_every=4, threads=1,
                      progress=False)
-    train(few_demos["path"], "tiny", 10, tmp_path / "b.pt", log_every=5, threads=1,
-          progress=False)
-    resumed = train(few_demos["path"], None, 20, tmp_path / "b.pt", resume=True, log_every=5,
-                    threads=1, progress=False)
-    assert resumed["start_step"] == 10 and resumed["steps"] == 20
+    train(path, "tiny", 8, tmp_path / "b.pt", log_every=4, threads=1, progress=False)
+    resumed = train(path, None, 12, tmp_path / "b.pt", resume=True, log_every=4, threads=1,
+                    progress=False)
+    assert resumed["start_step"] == 8 and resumed["steps"] == 12
     a, b = load_checkpoint(tmp_path / "a.pt"), load_checkpoint(tmp_path / "b.pt")
-    assert b["step"] == 20
     for key, value in a["model"].items():
-        torch.testing.assert_close(b["model"][key], value, rtol=0, atol=1e-6)
-    steps = {int(s["step"]) for s in b["optimizer"]["state"].values()}
-    assert steps == {20}
-    assert straight["final"]["loss"] == pytest.approx(resumed["final"]["loss"], abs=1e-5)
-    lines = log_path(tmp_path / "b.pt").read_text().splitlines()
-    log = [json.loads(line)["step"] for line in lines]
-    assert log == [5, 10, 15, 20]
-    with pytest.raises(ValueError, match="different from the checkpoint"):
-        train(few_demos["path"], tiny_config(chunk=5), 30, tmp_path / "b.pt", resume=True)
+        torch.testing.assert_close(b["model"][key], value, rtol=0, atol=0)
+    assert {int(s["step"]) for s in b["optimizer"]["state"].values()} == {12}
+    assert straight["final"]["loss"] == resumed["final"]["loss"]
+    assert [json.loads(line)["step"] for line in
+            log_path(tmp_path / "b.pt").read_text().splitlines()] == [4, 8, 12]
+    with pytest.raises(InputError, match="different from the checkpoint"):
+        train(path, tiny_config(chunk=5), 30, tmp_path / "b.pt", resume=True)
 
 
-def test_policy_lifts_on_held_out_seeds_unlike_baselines(trained: dict) -> None:
-    result = evaluate(trained["ckpt"], "lift", episodes=10, seed=EVAL_SEED, progress=False)
-    policy = load_policy(trained["ckpt"])
-    horizon = result["horizon_s"]
-    zero = evaluate_policy(ConstantPolicy(policy), "lift", 5, horizon_s=horizon, progress=False)
-    rand = evaluate_policy(RandomPolicy(policy), "lift", 5, horizon_s=horizon, progress=False)
-    print(f"ACT {result['success_rate']:.0%}, zero-action {zero['success_rate']:.0%}, "
-          f"random {rand['success_rate']:.0%}; trained {trained['wall_seconds']:.1f} s")
-    # measured here: ACT 10/10 (800 steps), both baselines 0/5
-    assert result["success_rate"] >= 0.6
-    assert result["success_rate"] >= max(zero["success_rate"], rand["success_rate"]) + 0.5
+def _without(src: Path, dst: Path, key: str) -> None:
+    """A copy of the dataset at `src` lacking frame key `key` (as an older recording would)."""
+    with DatasetReader(src) as reader:
+        features = {k: f for k, f in reader.features.items() if k != key}
+        xml = reader.episode_attrs(reader.numbers[0])["model_file"]
+        with DatasetWriter(dst, reader.env_args, xml, features) as writer:
+            for k in reader:
+                ep = reader.read_episode(k, list(features))
+                attrs = {a: v for a, v in ep["attrs"].items()
+                         if a not in ("num_samples", "model_file", "success", "state_spec")}
+                writer.begin_episode(attrs, model_xml=xml)
+                for t in range(reader.episode_length(k)):
+                    writer.add_frame({name: ep["frames"][name][t] for name in features})
+                writer.end_episode(bool(ep["attrs"]["success"]))
 
 
-def test_force_channels_as_extra_state(lift_demos: dict, tmp_path) -> None:
-    """The feedback operator closes when the cue rises; a policy may read the same cue."""
-    with DatasetReader(lift_demos["path"]) as reader:
-        factors = [reader.read_episode(k, ["force/factor"])["frames"]["force/factor"].max()
-                   for k in reader]
-    assert min(factors) > CONTACT_FACTOR
-    cfg = tiny_config(state_keys=(*tiny_config().state_keys, "force/delta_ee", "force/factor"))
-    train(lift_demos["path"], cfg, 3, tmp_path / "f.pt", threads=1, progress=False)
-    assert load_policy(tmp_path / "f.pt").state_slices["force/factor"] == slice(16, 17)
-    result = evaluate(tmp_path / "f.pt", episodes=1, horizon_s=0.5, progress=False)
-    assert result["per_episode"][0]["ticks"] == 10
+def test_a_missing_key_names_itself_and_the_way_round(lift_recording, tmp_path):
+    path, _ = lift_recording
+    _without(path, tmp_path / "old", "force/tracking_error")
+    with pytest.raises(InputError, match=r"no 'force/tracking_error'.*\(--no-force\)"):
+        train(tmp_path / "old", "tiny", 1, tmp_path / "p.pt", progress=False)
+    run = acef_cli("train", str(tmp_path / "old"), "--config", "tiny", "--steps", "1",
+                   "--out", str(tmp_path / "p.pt"))
+    assert run.returncode == 2 and run.stderr.count("\n") == 1
+    assert "'force/tracking_error'" in run.stderr and "--no-force" in run.stderr
+    fit = train(tmp_path / "old", "tiny", 1, tmp_path / "p.pt", force=False, progress=False)
+    assert "force/tracking_error" not in fit["inputs"]["state"]
+    _without(path, tmp_path / "blind", "camera/wrist")
+    with pytest.raises(InputError, match=r"no 'camera/wrist'.*\(--no-cameras\)"):
+        train(tmp_path / "blind", "tiny", 1, tmp_path / "q.pt", progress=False)
+
+
+def test_a_checkpoint_is_refused_on_another_task_or_robot(trained):
+    for given in ({"task": "stack"}, {"robot": "xarm7"}):
+        with pytest.raises(InputError, match="trained on task 'lift' with robot 'panda'"):
+            evaluate(trained["ckpt"], 1, progress=False, **given)
+
+
+def test_partial_success_is_a_rate_over_the_failed_episodes():
+    """The paper's Stack partial success, 44.4 % = 4 of 9 failed rollouts."""
+    results = ([{"success": True, "failure": None}] * 10
+               + [{"success": False, "failure": PARTIAL}] * 4
+               + [{"success": False, "failure": "never grasped an object"}] * 5)
+    out = summarise(results)
+    assert (out["successes"], out["episodes"]) == (10, 19)
+    assert out["partial_successes"] == 4 and out["partial_rate"] == pytest.approx(4 / 9)
+    assert out["partial"]["n"] == 9
+    assert out["failures"] == {"never grasped an object": 5, PARTIAL: 4}
+    assert summarise([{"success": True, "failure": None}])["partial_rate"] is None
+
+
+def test_images_are_resized_the_same_way_for_training_and_rollouts(lift_recording):
+    path, _ = lift_recording
+    cfg = tiny_config(image_size=(16, 16))
+    ds = DemoDataset(path, cfg.state_keys, cfg.action_keys, cfg.chunk, cfg.camera_keys,
+                     image_size=cfg.image_size)
+    with DatasetReader(path) as reader:
+        raw = reader.read_episode(0, ["camera/wrist"])["frames"]["camera/wrist"]
+    assert ds.images[0].shape[1:] == (2, 16, 16, 3)
+    np.testing.assert_array_equal(ds.images[0][:, 1], resize_images(raw, (16, 16)))
+    # area averaging: each output pixel is the mean of its 2×2 block
+    block = raw[3, :2, :2].astype(float).mean(axis=(0, 1))
+    np.testing.assert_allclose(ds.images[0][3, 1, 0, 0], block, atol=0.5)
+
+
+def test_dataset_chunks_pad_past_the_episode_end(lift_recording):
+    path, _ = lift_recording
+    cfg = tiny_config()
+    ds = DemoDataset(path, cfg.state_keys, cfg.action_keys, chunk=10)
+    length = len(ds.actions[0])
+    last = ds[length - 3]
+    assert last["is_pad"].tolist() == [False] * 3 + [True] * 7
+    torch.testing.assert_close(last["actions"][3:], last["actions"][2].expand(7, -1))
+    np.testing.assert_allclose(ds.stats.norm_state(np.concatenate(ds.states)).mean(0), 0,
+                               atol=1e-9)
 
 
 def test_temporal_ensembling_weights_oldest_prediction_most() -> None:
@@ -159,8 +210,7 @@ def test_temporal_ensembling_weights_oldest_prediction_most() -> None:
 
 
 def test_act_with_images_and_padding_mask() -> None:
-    cfg = tiny_config(camera_keys=("camera/agentview", "camera/wrist"), chunk=4, d_model=32,
-                      ff_dim=64, enc_layers=1, dec_layers=1, vae_layers=1)
+    cfg = tiny_config(chunk=4)
     torch.manual_seed(0)
     model = ACT(cfg, state_dim=5, action_dim=3, image_size=(32, 32))
     state, images = torch.randn(2, 5), torch.rand(2, 2, 3, 32, 32) * 255
@@ -179,112 +229,36 @@ def test_act_with_images_and_padding_mask() -> None:
         model(state)
 
 
-def test_dataset_chunks_pad_past_the_episode_end(few_demos: dict) -> None:
-    cfg = tiny_config()
-    ds = DemoDataset(few_demos["path"], cfg.state_keys, cfg.action_keys, chunk=10)
-    length = len(ds.actions[0])
-    last = ds[length - 3]
-    assert last["is_pad"].tolist() == [False] * 3 + [True] * 7
-    torch.testing.assert_close(last["actions"][3:], last["actions"][2].expand(7, -1))
-    np.testing.assert_allclose(ds.stats.norm_state(np.concatenate(ds.states)).mean(0), 0,
-                               atol=1e-9)
-    with pytest.raises(InputError, match="no keys"):
-        DemoDataset(few_demos["path"], ("robot/nothing",), cfg.action_keys, 10)
-
-
-IMAGE_SCRIPT = textwrap.dedent("""
-    import json, sys
-    from acef.learn.scripted import scripted_lift_demos
-    from acef.learn.train import train
-    from acef.learn.evaluate import evaluate
-    out = sys.argv[1]
-    try:
-        scripted_lift_demos(1, out + "/data", seed=0, image_size=(32, 32), progress=False)
-    except RuntimeError as exc:
-        if "offscreen rendering failed" in str(exc):
-            print("NO_GL")
-            sys.exit(0)
-        raise
-    fit = train(out + "/data", "tiny_images", 3, out + "/p.pt", threads=1, progress=False)
-    res = evaluate(out + "/p.pt", episodes=1, horizon_s=0.5, videos=out + "/videos",
-                   n_videos=1, progress=False)
-    print(json.dumps({"loss": fit["final"]["loss"], "video": res["per_episode"][0]["video"],
-                      "ticks": res["per_episode"][0]["ticks"]}))
-""")
-
-
-def test_image_policy_trains_and_records_a_video(tmp_path) -> None:
-    """Rendering needs MUJOCO_GL before mujoco is imported: a fresh interpreter."""
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL") or "egl"}
-    run = subprocess.run([sys.executable, "-c", IMAGE_SCRIPT, str(tmp_path)], env=env,
-                         capture_output=True, text=True, timeout=300, check=False)
-    assert run.returncode == 0, run.stderr[-3000:]
-    if "NO_GL" in run.stdout:
-        pytest.skip("no offscreen OpenGL here")
-    result = json.loads(run.stdout.strip().splitlines()[-1])
-    assert np.isfinite(result["loss"]) and result["ticks"] == 10
-    with DatasetReader(tmp_path / "data") as reader:
-        frames = reader.read_episode(0, ["camera/agentview", "camera/wrist"])["frames"]
-    assert frames["camera/agentview"].shape[1:] == (32, 32, 3)
-    assert frames["camera/wrist"].std() > 1.0  # a rendered picture, not a blank
-    assert os.path.getsize(result["video"]) > 1000
-
-
-def test_imitation_experiment_smoke(tmp_path) -> None:
-    out = run_imitation_experiment(n_demos=1, steps=5, episodes=1, out_dir=tmp_path,
-                                   tasks=("lift", "wipe"), progress=False, source="scripted")
-    rows = {(r["task"], r["arm"]): r for r in out["rows"]}
-    assert rows[("wipe", "ff")]["skipped"]
-    for arm in ("ff", "regular"):
-        row = rows[("lift", arm)]
-        assert row["demos"] == 1 and 0.0 <= row["full"] <= 1.0 and row["partial"] is None
-        assert row["paper"]["full"] == {"ff": 95.0, "regular": 60.0}[arm]
-    assert "95.0" in out["table"] and "not run" in out["table"]
-    assert any("lift: feedback changes full success" in n for n in out["notes"])
-
-
-def test_teleop_demos_record_the_policy_keys(tmp_path) -> None:
-    """Simulated operators through the leader: successful attempts only, the rollout keys."""
-    info = teleop_demos("lift", 2, tmp_path / "d", feedback=False, seed=0, progress=False)
-    assert info["attempts"] == 2 and info["strategy"] == "vision"
-    assert info["demos"] == len(info["seeds"]) == len(info["demo_times_s"])
-    assert info["success_rate"] == info["demos"] / 2 and len(info["times_s"]) == 2
-    assert info["demos"] >= 1  # the vision operator lifts the cube on these seeds
-    data = dataset_info(tmp_path / "d")
-    assert data["episodes"] == data["successes"] == info["demos"]
-    rollout_keys = set(Instance("lift", EVAL_SEED).observe())
-    assert rollout_keys <= set(data["features"])
-    with DatasetReader(tmp_path / "d") as reader:
-        assert float(reader.env_args["env_kwargs"]["record_hz"]) == 20.0
-        frames = reader.read_episode(0, ["action/gripper", "time"])["frames"]
-        assert np.allclose(np.diff(frames["time"][:, 0]), 0.05)
-        assert frames["action/gripper"].max() > 0.5  # the operator closed the trigger
-        assert reader.episode_attrs(0)["operator"] == "simulated/vision"
-
-
-def test_imitation_experiment_teleop_end_to_end(tmp_path) -> None:
-    """The default path: operator-collected lift demos, both arms trained and evaluated."""
-    out = run_imitation_experiment(n_demos=2, steps=5, episodes=1, out_dir=tmp_path,
-                                   tasks=("lift",), progress=False)
-    assert out["source"] == "teleop"
+def test_imitation_experiment_end_to_end(tmp_path):
+    """Both conditions collected through the leader with the same operator senses, trained on
+    the paper's inputs and evaluated on the same seeds; ours beside the paper's figures."""
+    out = run_imitation_experiment(n_demos=1, steps=3, episodes=1, out_dir=tmp_path,
+                                   tasks=("lift",), config="tiny", progress=False,
+                                   horizon_s=0.5)
     rows = {r["arm"]: r for r in out["rows"]}
-    for arm in ("ff", "regular"):
+    assert set(rows) == {"ff", "regular"}
+    for arm, feedback in (("ff", True), ("regular", False)):
         row = rows[arm]
-        assert row["demonstrator"] == "teleop" and row["attempts"] == 2
-        assert 0.0 <= row["collect_rate"] <= 1.0 and row["time_mean"] > 0
-        if row["demos"]:
-            assert 0.0 <= row["full"] <= 1.0 and row["partial"] is None
-        else:
-            assert "no successful demonstrations" in row["skipped"]
-    assert "96.0" in out["table"]
-    assert any("lift ff: collection" in n for n in out["notes"])
+        assert row["feedback"] is feedback and row["robot"] == "panda"
+        assert row["demos"] == 1 and row["collect"]["n"] == row["attempts"]
+        with DatasetReader(tmp_path / "lift" / arm / "data") as reader:
+            attrs = [reader.episode_attrs(k) for k in reader]
+        assert {a["operator"] for a in attrs} == {"force"}  # the same senses in both
+        assert {a["feedback"] for a in attrs} == {feedback}
+        assert row["full"]["n"] == 1 and row["partial"]["n"] in (0, 1)
+        config = load_checkpoint(row["ckpt"])["config"]
+        assert list(config["camera_keys"]) == ["camera/agentview", "camera/wrist"]
+        assert list(config["state_keys"]) == ["robot/qpos", "robot/gripper"]  # paper inputs
+    assert "95.0" in out["table"] and "60.0" in out["table"]
+    assert any(n.startswith("lift: feedback changes policy success") for n in out["notes"])
+    assert out["wall_seconds"] > 0 and out["cpus"] >= 1
 
 
-def test_no_successful_demonstrations_is_reported_not_trained(tmp_path) -> None:
+def test_no_successful_demonstrations_is_reported_not_trained(tmp_path):
     """Attempts cut at 0.3 s of simulated time cannot wipe anything: nothing to train on."""
-    out = run_imitation_experiment(n_demos=3, steps=5, episodes=1, out_dir=tmp_path,
+    out = run_imitation_experiment(n_demos=1, steps=5, episodes=1, out_dir=tmp_path,
                                    tasks=("wipe",), progress=False, max_seconds=0.3)
     for row in out["rows"]:
-        assert row["skipped"] == "no successful demonstrations (0 of 3 attempts)"
+        assert row["skipped"] == "no successful demonstrations (0 of 3 attempts), no policy"
         assert "full" not in row and not (tmp_path / "wipe" / row["arm"] / "policy.pt").exists()
-    assert "no successful demonstrations" in out["table"] and "0.0 / 100.0" in out["table"]
+    assert "no successful demonstrations" in out["table"] and "0.0 [0, 56] / 100.0" in out["table"]

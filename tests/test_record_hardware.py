@@ -45,6 +45,7 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
         record_hardware(
             "panda", emulator.port, tmp_path / "data", calibration=str(path),
             image_size=(64, 64), loop_hz=500.0, on_event=on_event, max_ticks=20_000,
+            task="lift", seed=5,
         )
         torque = [emulator.register(i, "torque_enable") for i in (1, 2, 3)]
     names = [name for name, _ in events]
@@ -58,3 +59,13 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
     assert episode["attrs"]["leader"] == port
     assert episode["frames"]["camera/agentview"].shape[1:] == (64, 64, 3)
     assert torque == [0, 0, 0]
+    # graded by the task: a hand resting on the handle lifts nothing, and says so
+    poses = []
+    for k in (0, 1):
+        ep = read_episode(tmp_path / "data", k, keys=["privileged/object_pose", "time"])
+        assert ep["attrs"]["task"] == "lift" and ep["attrs"]["success"] is False
+        assert ep["attrs"]["failure"] == "operator stopped: never grasped an object"
+        t = ep["frames"]["time"][:, 0]
+        assert t[-1] - t[0] <= ep["attrs"]["time_s"] < t[0]  # from its start, not the session's
+        poses.append(ep["frames"]["privileged/object_pose"][0])
+    assert np.linalg.norm(poses[0][:2] - poses[1][:2]) > 1e-3  # the cube redrawn between them

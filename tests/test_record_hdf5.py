@@ -18,6 +18,7 @@ from test_record_support import (
 )
 
 from acef.errors import InputError
+from acef.metrics.intervals import wilson
 from acef.record import (
     DatasetReader,
     DatasetWriter,
@@ -217,8 +218,18 @@ def test_dataset_info_numbers(recorded):
     assert info["attrs"]["success"] == {"true": 2, "false": 1}
     assert info["env_args"] == ENV_ARGS
     assert info["size_bytes"] > 0
+    assert info["success_interval"] == wilson(2, 3).to_dict()
+    assert info["failures"] == {"unknown": 1}  # written without a failure cause
+    assert info["dropped_frames"] == 0
+    inputs = info["inputs"]
+    assert inputs["qpos"]["missing"] == ["robot/gripper"]  # the box has no gripper
+    assert inputs["cameras"] == {"keys": ["camera/agentview", "camera/wrist"], "missing": [],
+                                 "default": True}
+    assert not inputs["force"]["missing"] and not inputs["force"]["default"]  # one had none
+    assert inputs["privileged"]["missing"] == ["privileged/object_pose"]
     text = format_info(info)
-    assert "episodes  3  (2 successful, 67%)" in text
+    assert "episodes  3  (2 successful, 67% [21%, 94%] Wilson 95 %)" in text
+    assert "failed  1: unknown" in text
     assert f"frames    {sum(LENGTHS)}" in text
     assert "obs/wrist_image" in text
 

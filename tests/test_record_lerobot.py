@@ -17,7 +17,7 @@ from test_record_support import (
 )
 
 from acef.record import DatasetWriter
-from acef.record.lerobot import export_lerobot, validate_lerobot
+from acef.record.lerobot import export_lerobot, plan_columns, validate_lerobot
 from acef.record.video import read_video, write_video
 
 FPS = 20
@@ -64,22 +64,23 @@ def test_force_goes_where_act_reads_it(exported):
     out, info, _, fed = exported
     feats = info["features"]
     env = feats["observation.environment_state"]
-    assert env["names"] == ["delta_ee.x", "delta_ee.y", "delta_ee.z", "factor",
-                            "leader_torque.j1", "leader_torque.j2", "leader_torque.j3"]
+    assert env["names"] == ["tracking_error.x", "tracking_error.y", "tracking_error.z",
+                            "tracking_factor"]
     assert feats["observation.state"]["names"] == [f"q{i}" for i in range(6)]
     assert feats["action"]["names"] == [f"q_target.q{i}" for i in range(6)] + ["gripper"]
     for key in ("observation.force.delta_ee", "observation.force.factor",
-                "observation.force.leader_torque", "observation.force.virtual_target"):
+                "observation.force.leader_torque", "observation.force.virtual_target",
+                "observation.force.tracking_error", "observation.force.tracking_factor"):
         assert key in feats
     data = pq.read_table(out / "data/chunk-000/file-000.parquet")
     rows = slice(LENGTHS[0], LENGTHS[0] + LENGTHS[1])  # episode 1
     env_state = np.asarray(data["observation.environment_state"].to_pylist())[rows]
-    want = np.stack([np.concatenate([f["force/delta_ee"], f["force/factor"],
-                                     f["force/leader_torque"]]) for f in fed[1]])
+    want = np.stack([np.concatenate([f["force/tracking_error"], f["force/tracking_factor"]])
+                     for f in fed[1]])
     np.testing.assert_allclose(env_state, want, rtol=1e-6, atol=1e-7)  # float32
-    delta = np.asarray(data["observation.force.delta_ee"].to_pylist())[rows]
-    np.testing.assert_array_equal(delta, env_state[:, :3])
-    factor = np.asarray(data["observation.force.factor"])[rows]  # shape (1,): a scalar column
+    error = np.asarray(data["observation.force.tracking_error"].to_pylist())[rows]
+    np.testing.assert_array_equal(error, env_state[:, :3])
+    factor = np.asarray(data["observation.force.tracking_factor"])[rows]  # a scalar column
     np.testing.assert_array_equal(factor, env_state[:, 3])
     action = np.asarray(data["action"].to_pylist())[rows]
     want = np.stack([np.concatenate([f["action/q_target"], f["action/gripper"]])
@@ -87,6 +88,18 @@ def test_force_goes_where_act_reads_it(exported):
     np.testing.assert_allclose(action, want, rtol=1e-6, atol=1e-7)
     sim = np.asarray(data["observation.sim.state"].to_pylist())[rows]
     np.testing.assert_array_equal(sim, np.stack([f["sim/state"] for f in fed[1]]))  # float64
+
+
+def test_older_datasets_put_the_loops_channels_in_the_environment_state():
+    """Before the tracking cue was recorded, the loop's Δee, factor and leader torque."""
+    features = box_features(box_model())
+    for key in ("force/tracking_error", "force/tracking_factor"):
+        del features[key]
+    features["robot/gripper"] = {"dtype": "float64", "shape": (2,), "names": ["a", "b"]}
+    cols = {c.name: c for c in plan_columns(features)[0]}
+    assert cols["observation.environment_state"].sources == [
+        "force/delta_ee", "force/factor", "force/leader_torque"]
+    assert cols["observation.state"].sources == ["robot/qpos", "robot/gripper"]
 
 
 def test_parquet_columns_and_counts(exported):

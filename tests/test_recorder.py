@@ -20,17 +20,17 @@ import numpy as np
 import pytest
 
 from acef.feedback.spring import FeedbackConfig
-from acef.record import DatasetReader, DatasetWriter, capture_state, dataset_info, state_size
+from acef.record import DatasetReader, DatasetWriter, capture_state, dataset_info
 from acef.record.hdf5 import episodes_dir
 from acef.record.playback import replay
 from acef.record.recorder import SIM_CAMERAS, RateGate, Recorder
-from acef.record.schema import frame_features
 from acef.record.session import (
     RecordingSession,
     SimFrames,
     episode_system,
     record_sim,
     sim_env_args,
+    sim_features,
 )
 from acef.record.video import read_video
 from acef.robots.registry import get_spec
@@ -52,22 +52,35 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
 
 
 def expected_frames(seed: int) -> dict[str, np.ndarray]:
-    """Rerun episode `seed` without a recorder and read every field off the loop directly."""
+    """Rerun episode `seed` without a recorder and read every field off the loop directly
+    (positions, the gripper and the tracking cue from a full `mj_forward` of a copy)."""
     ep = episode_system(get_spec("panda"), FeedbackConfig(True, "v2"), seed, None, SECONDS)
     loop, follower = ep.system.loop, ep.system.follower
     model, data = follower.model, follower.data
     scratch = mujoco.MjData(model)
     gate = RateGate(RATE)
     rows: dict[str, list] = {}
+    site = follower.index.tcp_site
+    held = None  # the previous frame's command: the tracking cue is that of holding it
     for _ in range(round(ep.duration / loop.dt)):
         tick = loop.tick()
         if not gate.due(tick.time):
             continue
         scratch.qpos[:] = data.qpos
-        mujoco.mj_kinematics(model, scratch)
-        site = follower.index.tcp_site
+        mujoco.mj_forward(model, scratch)
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, scratch.site_xmat[site])
+        tcp = scratch.site_xpos[site].copy()
+        scratch.qpos[follower.index.qpos] = data.qpos[follower.index.qpos] if held is None \
+            else held
+        mujoco.mj_kinematics(model, scratch)
+        error = scratch.site_xpos[site] - tcp
+        spring = loop.spring
+        factor = np.sqrt(spring.config.alpha * (error @ error) / (
+            1.0 + (spring.held_speed / spring.config.v_ref) ** 2))  # the v2 term
+        held = np.array(tick.q_target)
+        scratch.qpos[:] = data.qpos
+        mujoco.mj_forward(model, scratch)
         values = {
             "robot/qpos": data.qpos[follower.index.qpos],
             "robot/qvel": data.qvel[follower.index.dof],
@@ -78,6 +91,8 @@ def expected_frames(seed: int) -> dict[str, np.ndarray]:
             "force/leader_torque": tick.leader_torque,
             "force/virtual_target": tick.feedback.virtual_target, "leader/q": tick.leader_q,
             "imu/quat": loop.imu.last, "time": [tick.time], "sim/state": capture_state(model, data),
+            "robot/gripper": scratch.actuator_length[follower.index.gripper_actuators],
+            "force/tracking_error": error, "force/tracking_factor": [factor],
         }
         for key, value in values.items():
             rows.setdefault(key, []).append(np.array(value, dtype=float))
@@ -94,9 +109,11 @@ def test_summary_and_attributes(recorded: tuple[Path, dict]) -> None:
         for k in reader:
             attrs = reader.episode_attrs(k)
             assert {key: attrs[key] for key in ("robot", "task", "seed", "feedback",
-                                                "velocity_term", "success", "dropped_frames")
+                                                "velocity_term", "success", "dropped_frames",
+                                                "operator", "failure")
                     } == {"robot": "panda", "task": "demo", "seed": SEED + k, "feedback": True,
-                          "velocity_term": "v2", "success": True, "dropped_frames": 0}
+                          "velocity_term": "v2", "success": True, "dropped_frames": 0,
+                          "operator": "script", "failure": ""}
             assert abs(reader.episode_length(k) - expected_len) <= 1
     info = dataset_info(out)
     assert info["episodes"] == 2 and info["frames"] == summary["frames"]
@@ -110,7 +127,11 @@ def test_numeric_fields_equal_what_the_loop_produced(recorded: tuple[Path, dict]
             want = expected_frames(SEED + k)
             assert set(want) | {"camera/agentview", "camera/wrist"} == set(stored)
             for key, value in want.items():
-                np.testing.assert_array_equal(stored[key], value, err_msg=f"demo_{k} {key}")
+                if key.startswith("force/tracking"):  # another formula for the same numbers
+                    np.testing.assert_allclose(stored[key], value, rtol=1e-9, atol=1e-12,
+                                               err_msg=f"demo_{k} {key}")
+                else:
+                    np.testing.assert_array_equal(stored[key], value, err_msg=f"demo_{k} {key}")
 
 
 def test_images_have_the_schema_shape_and_show_the_scene(recorded: tuple[Path, dict]) -> None:
@@ -140,12 +161,11 @@ def small_recorder(path: Path, on_full: str, max_pending: int
     spec = get_spec("panda")
     ep = episode_system(spec, FeedbackConfig(), 0, None, SECONDS)
     loop, follower = ep.system.loop, ep.system.follower
-    features = frame_features(7, state_size(follower.model), tuple(SIM_CAMERAS), SIZE,
-                              spec.arm_joints)
+    features = sim_features(follower, SIM_CAMERAS, SIZE)
     env = sim_env_args(spec, None, RATE, SIZE, SIM_CAMERAS, loop.dt)
     recorder = Recorder(path, ep.model_xml, features, env, on_full=on_full,
                         max_pending=max_pending)
-    return recorder, SimFrames(follower, loop.imu), loop
+    return recorder, SimFrames(follower, loop.imu, loop.spring), loop
 
 
 def test_drop_policy_never_waits_for_the_renderer(tmp_path: Path) -> None:

@@ -20,6 +20,16 @@ def register(verbs: argparse._SubParsersAction) -> None:
                        help="bus: emulated USB latency timer (1 ms: a tuned FTDI adapter)")
     bench.add_argument("--emulator", choices=["thread", "process"], default="thread",
                        help="bus: run the emulator in a thread or its own process")
+    bench.add_argument("--demos", type=int, default=50, help="learn: Lift demonstrations")
+    bench.add_argument("--target", type=float, default=0.8,
+                       help="learn: the success rate that ends the run")
+    bench.add_argument("--eval-every", type=int, default=2000,
+                       help="learn: training steps between evaluations")
+    bench.add_argument("--eval-episodes", type=int, default=10,
+                       help="learn: rollouts per evaluation")
+    bench.add_argument("--max-steps", type=int, default=30000, help="learn: give up here")
+    bench.add_argument("--out", default="runs/bench_learn",
+                       help="learn: work folder (its demonstrations are reused)")
     add_json(bench)
     bench.set_defaults(run=lambda args: BENCHES[args.what][1](args))
 
@@ -67,8 +77,33 @@ def _tick(args: argparse.Namespace) -> int:
     return 0
 
 
+def _learn(args: argparse.Namespace) -> int:
+    from acef.cli.learn import learn_package
+
+    learn_package()  # one clear message if torch is missing
+    from acef.learn.bench import bench_learn
+
+    result = bench_learn(demos=args.demos, target=args.target, eval_every=args.eval_every,
+                         eval_episodes=args.eval_episodes, max_steps=args.max_steps,
+                         out_dir=args.out)
+    if args.json:
+        print_json(result)
+        return 0
+    print(f"ACT ({result['inputs']}) on {result['demos']} {result['task']} demonstrations: "
+          f"{result['samples_per_s']:.0f} samples/s")
+    if result["reached_target"]:
+        print(f"{100 * result['target']:.0f} % success after {result['steps_to_target']} steps"
+              f", {result['seconds_to_target']:.0f} s ({result['train_seconds_to_target']:.0f}"
+              " s training)")
+    else:
+        print(f"target {100 * result['target']:.0f} % not reached in {args.max_steps} steps")
+    return 0
+
+
 BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "ik": ("augmented IK vs plain mink", _ik),
     "bus": ("Dynamixel loop rate through the emulator", _bus),
     "tick": ("the teleop loop's stages on the demo", _tick),
+    "learn": ("ACT training throughput and time to the target Lift success from pixels",
+              _learn),
 }

@@ -17,20 +17,34 @@ from acef.cli.options import (
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.record.session import OPERATORS
     from acef.sim.tasks import TASKS
 
-    record = verbs.add_parser("record", help="record demonstrations with the simulated operator")
+    record = verbs.add_parser(
+        "record", help="record demonstrations: a simulated operator solving the task through "
+                       "the leader (default), or a person on the real leader (--leader)")
     record.add_argument("--task", choices=sorted(TASKS),
                         help="a task of the suite (default: the demo scene)")
     add_robot(record)
-    record.add_argument("--episodes", type=int, default=1)
+    record.add_argument("--episodes", type=int, default=1,
+                        help="episodes to record (with --successes: at most this many)")
+    record.add_argument("--successes", type=int,
+                        help="stop once this many episodes succeeded")
+    record.add_argument("--operator", choices=list(OPERATORS),
+                        help="force: the task's simulated operator with touch and sight "
+                             "(default with a task); vision: sight only; script: the seeded "
+                             "demo motion (default without a task)")
     record.add_argument("--out", required=True, help="dataset folder")
     add_feedback(record)
     record.add_argument("--rate", type=float, default=20.0, help="recording rate (Hz)")
     record.add_argument("--image-size", type=int, default=128, help="camera images (px)")
     record.add_argument("--seed", type=int, default=0)
-    record.add_argument("--max-seconds", type=float, help="cut each episode after this long")
-    record.add_argument("--leader", help="record a person on the real leader at this port")
+    record.add_argument("--max-seconds", type=float,
+                        help="cut each episode after this long (simulated s; a task "
+                             "operator's default: 40)")
+    record.add_argument("--leader", help="record a person on the real leader at this port, "
+                                         "with the same episode controls (with --task: each "
+                                         "episode graded by the task)")
     record.add_argument("--imu", default="sim", help="with --leader: the wrist IMU's port")
     add_imu_kind(record)
     record.add_argument("--calibration", help="with --leader: the leader calibration file")
@@ -54,15 +68,14 @@ def register(verbs: argparse._SubParsersAction) -> None:
 
     dataset = verbs.add_parser("dataset", help="inspect a dataset")
     dataset.add_argument(
-        "what", choices=["info", "scripted-lift"],
-        help="info: summarise DIR; scripted-lift: write scripted Lift demonstrations to DIR",
+        "what", choices=["info", "view"],
+        help="info: success rate, failure causes, lengths, dropped frames and the inputs a "
+             "policy can use; view: an MP4 of one episode, both cameras over its force plot",
     )
     dataset.add_argument("dir")
     add_json(dataset)
-    dataset.add_argument("--episodes", type=int, default=20, help="scripted-lift: how many")
-    dataset.add_argument("--seed", type=int, default=0, help="scripted-lift: first task seed")
-    dataset.add_argument("--no-feedback", action="store_true",
-                         help="scripted-lift: the demonstrator without the force cue")
+    dataset.add_argument("--episode", type=int, default=0, help="view: which demo_K")
+    dataset.add_argument("--out", help="view: the MP4 (default DIR/view_demo_K.mp4)")
     dataset.set_defaults(run=_dataset)
 
 
@@ -86,17 +99,26 @@ def _record(args: argparse.Namespace) -> int:
             args.robot, args.leader, args.out, args.imu, args.imu_kind, args.calibration,
             feedback=feedback, velocity_term=args.velocity_term, rate_hz=args.rate,
             image_size=size, on_event=on_event, accept_slow_usb=args.accept_slow_usb,
+            task=args.task, seed=args.seed,
         )
-        print(f"committed {sum(r.number is not None for r in results)} episodes to {args.out}")
+        committed = [r for r in results if r.number is not None]
+        print(f"committed {len(committed)} episodes to {args.out} "
+              f"({sum(bool(r.success) for r in committed)} successful)")
         return 0
     summary = record_sim(
         args.robot, args.task, args.episodes, args.out, feedback=feedback,
         velocity_term=args.velocity_term, rate_hz=args.rate, image_size=size, seed=args.seed,
-        max_seconds=args.max_seconds,
+        max_seconds=args.max_seconds, operator=args.operator, successes=args.successes,
     )
+    rate = summary["success_rate"]
+    print(f"{summary['successes']} of {len(summary['outcomes'])} episodes succeeded "
+          f"({100 * rate['estimate']:.0f} %, Wilson 95 % [{100 * rate['low']:.0f}, "
+          f"{100 * rate['high']:.0f}]; operator {summary['operator']})")
+    for cause, count in summary["failures"].items():
+        print(f"  failed {count}: {cause}")
     print(
-        f"recorded {summary['episodes']} episodes ({summary['frames']} frames, "
-        f"{summary['successes']} successful) to {summary['path']}; control tick median "
+        f"recorded {summary['episodes']} episodes ({summary['frames']} frames) to "
+        f"{summary['path']}; control tick median "
         f"{summary['tick_us_median']:.0f} µs, p99 {summary['tick_us_p99']:.0f} µs; "
         f"renderer {summary['render'].get('fps', 0):.1f} frames/s"
     )
@@ -139,14 +161,19 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _dataset(args: argparse.Namespace) -> int:
-    from acef.cli.learn import learn_package
     from acef.record import dataset_info, format_info
 
-    if args.what == "scripted-lift":
-        print_json(learn_package().scripted_lift_demos(
-            args.episodes, args.dir, seed=args.seed, feedback=not args.no_feedback))
-        return 0
     require_dataset(args.dir)
+    if args.what == "view":
+        from acef.record.view import view_episode
+
+        shown = view_episode(args.dir, args.episode, args.out)
+        if args.json:
+            print_json(shown)
+        else:
+            print(f"wrote {shown['video']} ({shown['frames']} frames, {shown['width']}x"
+                  f"{shown['height']}, {shown['fps']} fps)")
+        return 0
     info = dataset_info(args.dir)
     if args.json:
         print_json(info)

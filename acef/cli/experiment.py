@@ -27,10 +27,20 @@ def register(verbs: argparse._SubParsersAction) -> None:
                             help="simulated operators per condition (default: the experiment's)")
     experiment.add_argument("--seed", type=int, default=0)
     add_json(experiment)
-    experiment.add_argument("--demos", type=int, default=50, help="imitation: demos per arm")
-    experiment.add_argument("--steps", type=int, default=2000, help="imitation: train steps")
-    experiment.add_argument("--episodes", type=int, default=20,
-                            help="imitation: evaluation rollouts")
+    experiment.add_argument("--demos", type=int, default=10,
+                            help="imitation: demonstrations per condition")
+    experiment.add_argument("--paper", action="store_true",
+                            help="imitation: the paper's preset, 50 demonstrations per "
+                                 "condition")
+    experiment.add_argument("--steps", type=int, default=5000, help="imitation: train steps")
+    experiment.add_argument("--episodes", type=int, default=50,
+                            help="imitation: evaluation rollouts per policy")
+    experiment.add_argument("--tasks", default="lift,stack,wipe",
+                            help="imitation: comma-separated tasks of Table III")
+    experiment.add_argument("--config", default="cpu", help="imitation: ACT size (cpu, paper)")
+    experiment.add_argument("--senses", choices=["force", "vision"], default="force",
+                            help="imitation: the operator's senses, the same in both "
+                                 "conditions")
     experiment.add_argument("--out", default="runs/imitation", help="imitation: work folder")
     experiment.set_defaults(run=_experiment)
 
@@ -40,11 +50,13 @@ def _experiment(args: argparse.Namespace) -> int:
         from acef.cli.learn import learn_package
 
         learn_package()  # one clear message if torch is missing
-        from acef.experiments.imitation import run_imitation_experiment
+        from acef.experiments.imitation import run_imitation_experiment, wall_line
 
+        tasks = tuple(t for t in args.tasks.split(",") if t)
         result = run_imitation_experiment(
             n_demos=args.demos, steps=args.steps, episodes=args.episodes, seed=args.seed,
-            out_dir=args.out,
+            out_dir=args.out, tasks=tasks, config=args.config, senses=args.senses,
+            paper=args.paper, robots=dict.fromkeys(tasks, args.robot) if args.robot else None,
         )
         if args.json:
             print_json(result)
@@ -52,6 +64,7 @@ def _experiment(args: argparse.Namespace) -> int:
             print(result["table"])
             for note in result["notes"]:
                 print(f"- {note}")
+            print(wall_line(result))
         return 0
     module = importlib.import_module(f"acef.experiments.{args.name}")
     result = getattr(module, f"run_{args.name}")(seed=args.seed,

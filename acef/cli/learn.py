@@ -5,32 +5,48 @@ from __future__ import annotations
 import argparse
 from types import ModuleType
 
-from acef.cli.options import add_robot, print_json
+from acef.cli.options import add_json, add_robot, print_json
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
-    train = verbs.add_parser("train", help="train a policy on a dataset (needs the learn extra)")
-    train.add_argument("dir", help="dataset folder")
+    train = verbs.add_parser(
+        "train", help="train a policy on a dataset: two cameras + qpos by default, + the force "
+                      "channels when it was recorded with feedback on (needs the learn extra)")
+    train.add_argument("dir", help="dataset folder (any acef dataset)")
     train.add_argument("--policy", choices=["act"], default="act")
     train.add_argument("--steps", type=int, default=2000, help="total optimiser steps")
     train.add_argument("--out", default="policy.pt", help="checkpoint path")
     train.add_argument("--config",
-                       help="model size: tiny, tiny_images or paper (default tiny; with "
-                            "--resume: the checkpoint's)")
-    train.add_argument("--resume", action="store_true")
+                       help="model size: cpu (default, fits CPU training), paper (the ACT "
+                            "paper's size) or tiny (tests); with --resume: the checkpoint's")
+    train.add_argument("--force", action=argparse.BooleanOptionalAction,
+                       help="the force channels as inputs (default: on when every episode "
+                            "was recorded with feedback on)")
+    train.add_argument("--no-cameras", dest="cameras", action="store_false",
+                       help="no camera inputs (qpos, and force if chosen, only)")
+    train.add_argument("--privileged", action="store_true",
+                       help="also the simulator's object poses (analysis only: a real robot "
+                            "has no such input)")
+    train.add_argument("--resume", action="store_true",
+                       help="continue the checkpoint at --out exactly")
     train.add_argument("--log-every", type=int, default=100)
     train.add_argument("--threads", type=int)
     train.add_argument("--device", default="cpu")
     train.set_defaults(run=_train)
 
-    evaluate = verbs.add_parser("eval", help="roll a policy out in simulation")
+    evaluate = verbs.add_parser(
+        "eval", help="roll a policy out in simulation on its dataset's task and robot")
     evaluate.add_argument("ckpt")
-    evaluate.add_argument("--task", default="lift")
     evaluate.add_argument("--episodes", type=int, default=10)
-    add_robot(evaluate)
+    evaluate.add_argument("--task", help="refused unless the checkpoint's (default: it)")
+    add_robot(evaluate, default=None)
     evaluate.add_argument("--seed", type=int, default=100000)
-    evaluate.add_argument("--horizon", type=float, help="seconds per rollout")
-    evaluate.add_argument("--videos", help="folder for a few rollout videos")
+    evaluate.add_argument("--horizon", type=float,
+                          help="seconds per rollout (default: twice the longest demo)")
+    evaluate.add_argument("--videos", default="auto",
+                          help="folder for the first rollouts' videos (default CKPT_videos)")
+    evaluate.add_argument("--no-videos", dest="videos", action="store_const", const=None)
+    add_json(evaluate)
     evaluate.set_defaults(run=_eval)
 
 
@@ -54,14 +70,27 @@ def _train(args: argparse.Namespace) -> int:
     require_dataset(args.dir)
     print_json(learn_package().train(
         args.dir, config=args.config, steps=args.steps, out_ckpt=args.out, resume=args.resume,
-        log_every=args.log_every, threads=args.threads, device=args.device,
+        log_every=args.log_every, threads=args.threads, device=args.device, force=args.force,
+        cameras=args.cameras, privileged=args.privileged,
     ))
     return 0
 
 
 def _eval(args: argparse.Namespace) -> int:
-    print_json(learn_package().evaluate(
-        args.ckpt, task=args.task, episodes=args.episodes, robot=args.robot, seed=args.seed,
+    result = learn_package().evaluate(
+        args.ckpt, episodes=args.episodes, task=args.task, robot=args.robot, seed=args.seed,
         horizon_s=args.horizon, videos=args.videos,
-    ))
+    )
+    if args.json:
+        print_json(result)
+        return 0
+    ci = result["success"]
+    print(f"{result['task']} on {result['robot']}: {result['successes']} of "
+          f"{result['episodes']} rollouts succeeded ({100 * ci['estimate']:.0f} %, Wilson 95 % "
+          f"[{100 * ci['low']:.0f}, {100 * ci['high']:.0f}]), seeds {result['seeds'][0]}-"
+          f"{result['seeds'][1]}, {result['train_steps']} training steps")
+    for cause, count in result["failures"].items():
+        print(f"  failed {count}: {cause}")
+    for video in result["videos"]:
+        print(f"  video {video}")
     return 0

@@ -1,45 +1,36 @@
 """The paper's imitation experiment (Table III): demonstrations collected with and without force
 feedback, one ACT policy trained on each, both evaluated on the same held-out task seeds.
 
-Where the demonstrations come from (`source`):
-- "teleop" (default): Lift, Stack and Wipe are teleoperated by the simulated task operators of
-  `acef.sim.builder` through the leader, N attempts per arm, the "force" strategy
-  with feedback and the "vision" strategy without (`acef.learn.teleop`); the collection
-  success rate and time are those attempts', and only the successful ones are trained on. An
-  arm with no successful attempt is reported as "no successful demonstrations", untrained;
-- "scripted": a task with a simulated-operator plan (`operator_plan`, see
-  `acef.record.session`) is recorded by `record_sim`; otherwise Lift uses the scripted
-  operator of `acef.learn.scripted` (its feedback model is stated there); other tasks are
-  reported as not run, with the reason.
+Per task and condition, `record_sim` collects N demonstrations through the leader, exactly
+as `acef record` does: the same simulated operator senses in both conditions (`senses`,
+touch and sight by default), only the feedback switched on or off, and the same task seeds in
+the same order, so attempt k of both conditions meets the same instance and the same drawn
+person. Attempts continue until N succeed (at most 3N); the collection rate is over the
+attempts, the time over the successful ones. Each condition's successful demonstrations
+train the paper-input ACT (two cameras + qpos; the force channels are left out in both, so
+the conditions differ by their data only), evaluated on `episodes` rollouts of the same seeds.
 
-Every number in the returned table is computed here, except the `paper` columns, which are
-Table III of the paper (Lift and Wipe on a Panda, Stack on an xArm7, 50 demonstrations each,
-two camera views + qpos, full / partial policy success in %, collection time in s).
+Every number is computed here with its interval (`acef.metrics.intervals`), except the
+`paper` columns: Table III of the paper (Lift and Wipe on a Panda, Stack on an xArm7, 50
+demonstrations each, two camera views + qpos; success in %, collection time in s, partial
+success over the failed rollouts, as its 44.4 % = 4/9 for Stack). The feedback effect on
+policy success is the paired difference over the evaluation seeds, with a verdict against the
+paper's direction ("inconclusive" when its interval spans zero).
 """
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from acef.errors import InputError
-from acef.learn import (
-    EVAL_SEED,
-    MAX_SECONDS,
-    TASKS,
-    ACTConfig,
-    evaluate,
-    make_config,
-    scripted_lift_demos,
-    teleop_demos,
-    train,
-)
-from acef.record.hdf5 import DatasetReader
-from acef.record.session import TASK_PLAN_ATTR, record_sim
-from acef.sim.tasks import make_task
+from acef.learn import EVAL_SEED, evaluate, train
+from acef.learn.act import DEFAULT_CONFIG
+from acef.metrics.intervals import Interval, mean_interval, paired_difference, verdict
+from acef.operator.strategies import SENSES
+from acef.record.session import MAX_SECONDS, record_sim
 
 PAPER: dict[str, dict[str, dict[str, Any]]] = {
     "lift": {"ff": {"collect": 96.0, "time": (7.0, 0.7), "full": 95.0, "partial": None},
@@ -50,208 +41,179 @@ PAPER: dict[str, dict[str, dict[str, Any]]] = {
              "regular": {"collect": 76.0, "time": (10.1, 3.1), "full": 65.0, "partial": None}},
 }
 PAPER_ROBOT = {"lift": "panda", "stack": "xarm7", "wipe": "panda"}
+PAPER_DEMOS = 50
+ARMS = (("ff", True), ("regular", False))
 
 
-def demonstrator(task: str, source: str = "scripted") -> str | None:
-    """"teleop", "record_sim", "scripted" or None: who demonstrates `task` for `source`."""
-    if source not in ("teleop", "scripted"):
-        raise InputError(f"unknown source '{source}'; valid: teleop, scripted")
-    if source == "teleop":
-        return "teleop" if task in TASKS else None
-    if getattr(make_task(task), TASK_PLAN_ATTR, None) is not None:
-        return "record_sim"
-    return "scripted" if task == "lift" else None
+def _pct(interval: dict[str, Any] | None) -> str:
+    """"52.6 [33.1, 71.4]" (%), or "N/A"."""
+    if not interval or interval.get("estimate") is None:
+        return "N/A"
+    est, lo, hi = (None if v is None else 100 * v
+                   for v in (interval["estimate"], interval["low"], interval["high"]))
+    return f"{est:.1f}" + (f" [{lo:.0f}, {hi:.0f}]" if lo is not None and hi is not None
+                           else "")
 
 
-def collect(task: str, n: int, out: Path, feedback: bool, seed: int, robot: str,
-            image_size: tuple[int, int] | None, progress: bool, source: str = "scripted",
-            max_seconds: float = MAX_SECONDS) -> dict[str, Any]:
-    """N demonstrations of `task` into `out`; the collection success rate and demo durations.
-
-    "teleop": N attempts, the successful ones written; the time is over the successful ones
-    (over all attempts when none succeeded, `time_over` says which). The others: N successful
-    demonstrations, the rate from the attempts they took.
-    """
-    who = demonstrator(task, source)
-    if who == "teleop":
-        info = teleop_demos(task, n, out, feedback, seed, robot, max_seconds=max_seconds,
-                            image_size=image_size, progress=progress)
-        seconds = info["demo_times_s"] or info["times_s"]
-        return {"demonstrator": who, "collect_rate": info["success_rate"],
-                "time_mean": float(np.mean(seconds)), "time_std": float(np.std(seconds)),
-                "time_over": "successes" if info["demo_times_s"] else "attempts",
-                "demos": info["demos"], "attempts": info["attempts"],
-                "collect_seconds": info["wall_seconds"]}
-    started = time.perf_counter()
-    if who == "scripted":
-        info = scripted_lift_demos(n, out, seed, image_size, feedback, robot, progress=progress)
-        rate = info["success_rate"]
-    elif who == "record_sim":
-        info = record_sim(robot, task, n, out, feedback=feedback, seed=seed,
-                          image_size=image_size or (128, 128), progress=progress)
-        rate = info["successes"] / info["episodes"]
-    else:
-        raise InputError(f"no demonstrator for task '{task}'")
-    with DatasetReader(out) as reader:
-        rec_hz = float(reader.env_args["env_kwargs"]["record_hz"])
-        seconds = [reader.episode_length(k) / rec_hz for k in reader
-                   if reader.episode_attrs(k).get("success", True)]
-    return {"demonstrator": who, "collect_rate": rate, "time_mean": float(np.mean(seconds)),
-            "time_std": float(np.std(seconds)), "time_over": "successes", "demos": len(seconds),
-            "attempts": info.get("attempts", info.get("episodes")),
-            "collect_seconds": time.perf_counter() - started}
+def _paper(value: float | None) -> str:
+    return "N/A" if value is None else f"{value:.1f}"
 
 
-def _fit_config(config: ACTConfig, dataset: Path) -> ACTConfig:
-    """The config restricted to the state keys the dataset has (record_sim has no object pose)."""
-    with DatasetReader(dataset) as reader:
-        features = reader.features or {}
-    keys = tuple(k for k in config.state_keys if k in features)
-    missing = [k for k in (*config.camera_keys, *config.action_keys) if k not in features]
-    if missing or not keys:
-        raise InputError(f"{dataset}: lacks {missing or list(config.state_keys)} for this config")
-    return ACTConfig.from_dict({**config.to_dict(), "state_keys": keys})
-
-
-def _pct(x: float | None) -> str:
-    return "N/A" if x is None else f"{x:.1f}"
+def _seconds(interval: dict[str, Any] | None) -> str:
+    if not interval or interval.get("estimate") is None:
+        return "N/A"
+    bounds = (f" [{interval['low']:.1f}, {interval['high']:.1f}]"
+              if interval["low"] is not None else "")
+    return f"{interval['estimate']:.1f}{bounds}"
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
-    """Ours beside the paper's Table III, one line per task and feedback arm."""
-    widths = (7, 9, 18, 24, 16, 16)
+    """Ours (95 % intervals) beside the paper's Table III, one line per task and arm."""
+    widths = (7, 7, 9, 26, 26, 26, 26)
+    head = ["task", "robot", "arm", "collect %", "demo time s", "full %", "partial % (failed)"]
 
     def line(cells: list[str]) -> str:
-        return "".join(c.ljust(w) if i < 2 else c.rjust(w)
+        return "".join(c.ljust(w) if i < 3 else c.rjust(w)
                        for i, (c, w) in enumerate(zip(cells, widths, strict=True)))
 
-    both = "ours / paper"
-    lines = [line(["task", "arm", "collect %", "demo time s", "full %", "partial %"]),
-             line(["", "", both, both, both, both])]
+    lines = [line(head), line(["", "", "", *["ours / paper"] * 4])]
     for r in rows:
         p = r["paper"]
-        if r.get("skipped"):
-            if "collect_rate" not in r:
-                lines.append(f"{r['task']:<7}{r['arm']:<9}not run: {r['skipped']}")
-                continue
-            lines.append(line([
-                r["task"], r["arm"],
-                f"{_pct(100 * r['collect_rate'])} / {_pct(p['collect'])}",
-                f"{r['time_mean']:.1f}±{r['time_std']:.1f} / {p['time'][0]:.1f}±{p['time'][1]:.1f}",
-                "", ""]) + f"  {r['skipped']}")
+        cells = [r["task"], r["robot"], r["arm"]]
+        if "collect" not in r:
+            lines.append(line(cells + [""] * 4) + f"  not run: {r['skipped']}")
             continue
-        partial = None if r["partial"] is None else 100 * r["partial"]
-        lines.append(line([
-            r["task"], r["arm"],
-            f"{_pct(100 * r['collect_rate'])} / {_pct(p['collect'])}",
-            f"{r['time_mean']:.1f}±{r['time_std']:.1f} / {p['time'][0]:.1f}±{p['time'][1]:.1f}",
-            f"{_pct(100 * r['full'])} / {_pct(p['full'])}",
-            f"{_pct(partial)} / {_pct(p['partial'])}",
-        ]))
+        cells += [f"{_pct(r['collect'])} / {_paper(p['collect'])}",
+                  f"{_seconds(r['time'])} / {p['time'][0]:.1f}±{p['time'][1]:.1f}"]
+        if r.get("skipped"):
+            lines.append(line(cells + ["", ""]) + f"  {r['skipped']}")
+            continue
+        cells += [f"{_pct(r['full'])} / {_paper(p['full'])}",
+                  f"{_pct(r['partial'])} / {_paper(p['partial'])}"]
+        lines.append(line(cells))
     return "\n".join(lines)
 
 
-def compare(rows: list[dict[str, Any]]) -> list[str]:
-    """Where our simulation agrees with the paper and where it does not, task by task."""
+def compare(rows: list[dict[str, Any]], seed: int = 0) -> list[str]:
+    """Per task: the feedback effect on policy success (paired over the evaluation seeds) and
+    on collection, each with its interval and a verdict against the paper's direction."""
     notes = []
     by_task: dict[str, dict[str, dict[str, Any]]] = {}
     for r in rows:
-        if r.get("demonstrator") == "teleop":
-            gap = 100 * r["collect_rate"] - PAPER[r["task"]][r["arm"]]["collect"]
-            notes.append(f"{r['task']} {r['arm']}: collection {100 * r['collect_rate']:.1f} % of "
-                         f"{r['attempts']} attempts vs the paper's "
-                         f"{PAPER[r['task']][r['arm']]['collect']:.1f} % ({gap:+.1f} points), "
-                         f"{r['time_mean']:.1f} s vs {PAPER[r['task']][r['arm']]['time'][0]:.1f} s"
-                         + ("" if r["time_over"] == "successes" else " (over failed attempts)"))
-        if r.get("skipped"):
-            if "collect_rate" in r:
-                notes.append(f"{r['task']} {r['arm']}: {r['skipped']}, no policy trained; the "
-                             f"paper's {PAPER[r['task']][r['arm']]['full']:.1f} % is unmatched")
-            continue
         by_task.setdefault(r["task"], {})[r["arm"]] = r
     for task, arms in by_task.items():
-        if set(arms) != {"ff", "regular"}:
-            continue
-        ours = 100 * (arms["ff"]["full"] - arms["regular"]["full"])
-        paper = PAPER[task]["ff"]["full"] - PAPER[task]["regular"]["full"]
-        verdict = ("the same direction" if np.sign(ours) == np.sign(paper) else
-                   "no effect here" if ours == 0 else "the opposite direction")
-        notes.append(f"{task}: feedback changes full success by {ours:+.1f} points here, "
-                     f"{paper:+.1f} in the paper: {verdict}")
+        ff, reg = arms.get("ff", {}), arms.get("regular", {})
+        paper = PAPER[task]
+        if "outcomes" in ff and "outcomes" in reg:
+            n = min(len(ff["outcomes"]), len(reg["outcomes"]))
+            diff = paired_difference(ff["outcomes"][:n], reg["outcomes"][:n], seed)
+            notes.append(_effect(f"{task}: feedback changes collection success",
+                                 diff, paper["ff"]["collect"] - paper["regular"]["collect"],
+                                 f"{n} paired attempts"))
+        if "successes" in ff and "successes" in reg:
+            diff = paired_difference(ff["successes"], reg["successes"], seed)
+            notes.append(_effect(f"{task}: feedback changes policy success", diff,
+                                 paper["ff"]["full"] - paper["regular"]["full"],
+                                 f"{len(ff['successes'])} paired rollouts"))
         for arm, r in arms.items():
-            gap = 100 * r["full"] - PAPER[task][arm]["full"]
-            if abs(gap) > 15:
-                notes.append(f"{task} {arm}: full success {100 * r['full']:.1f} % vs the "
-                             f"paper's {PAPER[task][arm]['full']:.1f} % ({gap:+.1f} points)")
-        if arms["ff"]["demonstrator"] == "scripted":
-            notes.append(f"{task}: demonstrations are scripted, not human: the no-feedback "
-                         "operator differs only by its misjudged grasp depth and hesitation, "
-                         "and only successful attempts are kept, so the collection rates and "
-                         "times measure the script, not people")
-        if arms["ff"]["demonstrator"] == "teleop":
-            notes.append(f"{task}: demonstrations are by simulated operators through the leader "
-                         "(force strategy with feedback, vision strategy without), not people; "
-                         "policies are low-dimensional (qpos, gripper, object pose), not the "
-                         "paper's two camera views")
+            if r.get("skipped"):
+                notes.append(f"{task} {arm}: {r['skipped']}; the paper's "
+                             f"{paper[arm]['full']:.1f} % is unmatched")
     return notes
 
 
+def _effect(title: str, diff: Interval, paper_points: float, over: str) -> str:
+    if diff.estimate is None:
+        return f"{title}: no pairs to compare"
+    bounds = ("" if diff.low is None or diff.high is None else
+              f" [{100 * diff.low:+.1f}, {100 * diff.high:+.1f}]")
+    return (f"{title} by {100 * diff.estimate:+.1f} points{bounds} ({over}), "
+            f"{paper_points:+.1f} in the paper: {verdict(diff, paper_points)}")
+
+
+def collect(task: str, robot: str, n: int, out: Path, feedback: bool, senses: str, seed: int,
+            max_seconds: float, progress: bool) -> dict[str, Any]:
+    """Up to 3n attempts until n succeed; the collection rate, time and per-attempt outcomes."""
+    info = record_sim(robot, task, 3 * n, out, feedback=feedback, seed=seed,
+                      progress=progress, max_seconds=max_seconds, operator=senses,
+                      successes=n)
+    outcomes = info["outcomes"]
+    times = [o["time_s"] for o in outcomes if o["success"]]
+    return {"collect": info["success_rate"], "attempts": len(outcomes),
+            "demos": info["successes"], "time": mean_interval(times, seed).to_dict(),
+            "collect_failures": info["failures"],
+            "outcomes": [float(o["success"]) for o in outcomes],
+            "collect_seconds": info["wall_seconds"]}
+
+
 def run_imitation_experiment(
-    n_demos: int = 50,
-    steps: int = 2000,
-    episodes: int = 20,
+    n_demos: int = 10,
+    steps: int = 5000,
+    episodes: int = 50,
     seed: int = 0,
     out_dir: str | Path = "runs/imitation",
     tasks: tuple[str, ...] = ("lift", "stack", "wipe"),
-    config: ACTConfig | str = "tiny",
-    image_size: tuple[int, int] | None = None,
+    config: str = DEFAULT_CONFIG,
+    senses: str = "force",
     robots: dict[str, str] | None = None,
     threads: int | None = 1,
     progress: bool = True,
-    source: str = "teleop",
     max_seconds: float = MAX_SECONDS,
+    paper: bool = False,
+    horizon_s: float | None = None,
 ) -> dict[str, Any]:
     """Collect `n_demos` with and without feedback per task, train, evaluate `episodes` each.
 
-    `source`: "teleop" (simulated operators through the leader, `n_demos` attempts per arm,
-    each capped at `max_seconds` simulated) or "scripted" (see the module docstring).
-
-    Both arms of a task are evaluated on the same seeds (EVAL_SEED + seed …), far from the
-    demonstration seeds. Returns rows, the table as text and the notes on disagreements.
+    `paper`: the paper's preset, `PAPER_DEMOS` (50) demonstrations per condition. Both arms
+    of a task are evaluated on the same seeds (EVAL_SEED + seed …), far from the
+    demonstration seeds; a rollout lasts `horizon_s` (default: twice the longest
+    demonstration). Returns rows, the table as text, the notes and the wall time.
     """
+    if senses not in SENSES:
+        raise InputError(f"unknown operator senses '{senses}'; valid: {', '.join(SENSES)}")
+    unknown = [t for t in tasks if t not in PAPER]
+    if unknown:
+        raise InputError(f"no Table III task {unknown}; valid: {', '.join(PAPER)}")
+    if paper:
+        n_demos = PAPER_DEMOS
+    started = time.perf_counter()
     out = Path(out_dir)
-    cfg = make_config(config) if isinstance(config, str) else config
     robots = {**PAPER_ROBOT, **(robots or {})}
     rows: list[dict[str, Any]] = []
     for task in tasks:
-        for arm, feedback in (("ff", True), ("regular", False)):
-            row: dict[str, Any] = {"task": task, "arm": arm, "paper": PAPER[task][arm],
-                                   "robot": robots[task]}
-            if demonstrator(task, source) is None:
-                row["skipped"] = ("no demonstrator in simulation yet (give the task an "
-                                  f"`{TASK_PLAN_ATTR}` for record_sim, or a scripted one)"
-                                  if source == "scripted" else
-                                  "no simulated-operator behaviour for this task")
-                rows.append(row)
-                continue
+        for arm, feedback in ARMS:
+            row: dict[str, Any] = {"task": task, "arm": arm, "feedback": feedback,
+                                   "paper": PAPER[task][arm], "robot": robots[task]}
             data = out / task / arm / "data"
-            row.update(collect(task, n_demos, data, feedback, seed, robots[task], image_size,
-                               progress, source, max_seconds))
+            row.update(collect(task, robots[task], n_demos, data, feedback, senses, seed,
+                               max_seconds, progress))
             if row["demos"] == 0:
                 row["skipped"] = (f"no successful demonstrations (0 of {row['attempts']} "
-                                  "attempts)")
+                                  "attempts), no policy")
                 rows.append(row)
                 continue
             ckpt = out / task / arm / "policy.pt"
-            fit = train(data, _fit_config(cfg, data), steps, ckpt, threads=threads,
+            fit = train(data, config, steps, ckpt, force=False, threads=threads,
                         progress=progress)
-            result = evaluate(ckpt, task, episodes, robots[task], EVAL_SEED + seed,
-                              progress=progress)
+            result = evaluate(ckpt, episodes, seed=EVAL_SEED + seed, horizon_s=horizon_s,
+                              progress=progress, threads=threads)
             row.update({"ckpt": str(ckpt), "train_seconds": fit["wall_seconds"],
-                        "final_loss": fit["final"].get("loss"), "full": result["success_rate"],
-                        "partial": result.get("partial_rate"),
+                        "final_loss": fit["final"].get("loss"), "full": result["success"],
+                        "partial": result["partial"], "failures": result["failures"],
+                        "successes": [float(r["success"]) for r in result["per_episode"]],
                         "eval_seconds": result["wall_seconds"]})
             rows.append(row)
-    return {"rows": rows, "table": format_table(rows), "notes": compare(rows),
+    wall = time.perf_counter() - started
+    return {"rows": rows, "table": format_table(rows), "notes": compare(rows, seed),
             "n_demos": n_demos, "steps": steps, "episodes": episodes, "seed": seed,
-            "source": source, "config": cfg.to_dict()}
+            "senses": senses, "config": config, "wall_seconds": wall,
+            "cpus": os.cpu_count(), "threads": threads}
+
+
+def wall_line(result: dict[str, Any]) -> str:
+    """How long the run took, and on what."""
+    return (f"wall time {result['wall_seconds'] / 60:.1f} min on {result['cpus']} CPU cores "
+            f"(torch threads {result['threads']}); N = {result['n_demos']} demonstrations "
+            f"per condition, {result['steps']} training steps, {result['episodes']} rollouts "
+            f"per policy, operator senses '{result['senses']}' in both conditions")
+

@@ -12,7 +12,8 @@ Differences from the reference implementation, kept on purpose:
   `nn.Transformer*Layer`s can be used;
 - the image backbone is a small strided conv net trained from scratch, not an ImageNet ResNet-18
   (torchvision and pretrained weights are not available here); `paper_config` sizes it like a
-  ResNet-18's stages (64-128-256-512 channels);
+  ResNet-18's stages (64-128-256-512 channels), `cpu_config` (the default) is smaller and sees
+  64×64 views;
 - no "is_pad" head: padded steps are simply masked out of the L1 loss.
 """
 
@@ -34,15 +35,18 @@ from acef.errors import InputError
 class ACTConfig:
     """Everything that defines a policy and its training; stored in every checkpoint.
 
-    `state_keys` are low-dimensional frame keys concatenated into the state vector (add
-    "force/delta_ee", "force/factor" to give the policy the force cue); `camera_keys` are image
-    keys ("camera/agentview", "camera/wrist"); `action_keys` are concatenated into the action.
+    `state_keys` are low-dimensional frame keys concatenated into the state vector, and
+    `camera_keys` image keys (`acef.learn.inputs` chooses both from the dataset: two cameras
+    + qpos by default, as in the paper); `action_keys` are concatenated into the action.
+    `image_size` (height, width) is the resolution the network sees, images being area-
+    averaged down from the recorded size (None: as recorded).
     """
 
-    state_keys: tuple[str, ...] = ("robot/qpos", "robot/gripper", "object/pose")
-    camera_keys: tuple[str, ...] = ()
+    state_keys: tuple[str, ...] = ("robot/qpos", "robot/gripper")
+    camera_keys: tuple[str, ...] = ("camera/agentview", "camera/wrist")
     action_keys: tuple[str, ...] = ("action/q_target", "action/gripper")
-    chunk: int = 10
+    image_size: tuple[int, int] | None = (64, 64)
+    chunk: int = 20
     d_model: int = 64
     n_heads: int = 4
     ff_dim: int = 256
@@ -51,12 +55,12 @@ class ACTConfig:
     vae_layers: int = 2
     latent_dim: int = 16
     dropout: float = 0.1
-    backbone_channels: tuple[int, ...] = (16, 32, 64)
+    backbone_channels: tuple[int, ...] = (16, 32, 64, 64)
     kl_weight: float = 10.0
-    lr: float = 1e-3
-    backbone_lr: float = 1e-3
+    lr: float = 3e-4
+    backbone_lr: float = 3e-4
     weight_decay: float = 1e-4
-    batch_size: int = 32
+    batch_size: int = 16
     grad_clip: float = 10.0
     ensemble_m: float | None = 0.01  # None: execute each chunk open-loop, query every k steps
     seed: int = 0
@@ -71,42 +75,45 @@ class ACTConfig:
         if unknown:
             raise InputError(f"unknown ACT config fields {sorted(unknown)}")
         out = dict(values)
-        for key in ("state_keys", "camera_keys", "action_keys", "backbone_channels"):
-            if key in out:
+        for key in ("state_keys", "camera_keys", "action_keys", "backbone_channels",
+                    "image_size"):
+            if out.get(key) is not None:
                 out[key] = tuple(out[key])
         return cls(**out)
 
 
-def tiny_config(**overrides: Any) -> ACTConfig:
-    """CPU-test size: state-only (qpos, gripper opening, object pose), d_model 64, 2+2 layers."""
+def cpu_config(**overrides: Any) -> ACTConfig:
+    """The default, sized to train on a CPU: 64×64 views, a 4-stage conv backbone (4×4
+    features per view), d_model 64, 2+2 layers, chunks of 1 s at 20 Hz, batch 16 (~80 ms a
+    step on one core of the 2-core machine here, against ~170 ms at d_model 128)."""
     return ACTConfig(**overrides)
 
 
-def tiny_image_config(**overrides: Any) -> ACTConfig:
-    """CPU-test size with both 32×32 camera views and no object state (vision must find it)."""
+def tiny_config(**overrides: Any) -> ACTConfig:
+    """Test size: 32×32 views, d_model 32, one layer each; learns little, runs in seconds."""
     base: dict[str, Any] = {
-        "state_keys": ("robot/qpos", "robot/gripper"),
-        "camera_keys": ("camera/agentview", "camera/wrist"),
+        "image_size": (32, 32), "chunk": 10, "d_model": 32, "n_heads": 4, "ff_dim": 64,
+        "enc_layers": 1, "dec_layers": 1, "vae_layers": 1, "latent_dim": 8,
+        "backbone_channels": (8, 16, 32), "lr": 1e-3, "backbone_lr": 1e-3, "batch_size": 8,
     }
     return ACTConfig(**{**base, **overrides})
 
 
 def paper_config(**overrides: Any) -> ACTConfig:
     """The ACT paper's sizes (d_model 512, 4 encoder / 7 decoder layers, chunk 100, β = 10,
-    lr 1e-5, batch 8), with two camera views and qpos as in ACE-F's simulated experiments.
-    Needs a GPU to train in reasonable time."""
+    lr 1e-5, batch 8) on the views as recorded, with a backbone sized like a ResNet-18's
+    stages (64-128-256-512 channels). Needs a GPU to train in reasonable time."""
     base: dict[str, Any] = {
-        "state_keys": ("robot/qpos", "robot/gripper"),
-        "camera_keys": ("camera/agentview", "camera/wrist"),
-        "chunk": 100, "d_model": 512, "n_heads": 8, "ff_dim": 3200, "enc_layers": 4,
-        "dec_layers": 7, "vae_layers": 4, "latent_dim": 32,
-        "backbone_channels": (64, 128, 256, 512),
-        "lr": 1e-5, "backbone_lr": 1e-5, "batch_size": 8,
+        "image_size": None, "chunk": 100, "d_model": 512, "n_heads": 8, "ff_dim": 3200,
+        "enc_layers": 4, "dec_layers": 7, "vae_layers": 4, "latent_dim": 32,
+        "backbone_channels": (64, 128, 256, 512), "lr": 1e-5, "backbone_lr": 1e-5,
+        "batch_size": 8,
     }
     return ACTConfig(**{**base, **overrides})
 
 
-CONFIGS = {"tiny": tiny_config, "tiny_images": tiny_image_config, "paper": paper_config}
+CONFIGS = {"cpu": cpu_config, "tiny": tiny_config, "paper": paper_config}
+DEFAULT_CONFIG = "cpu"
 
 
 def make_config(name: str, **overrides: Any) -> ACTConfig:

@@ -1,8 +1,9 @@
 """A torch Dataset over an acef HDF5 dataset: (state, images, action chunk, padding) samples.
 
-The whole dataset is read into memory once: the state-only and 32×32 datasets this runs on
-are a few MB, and random access into gzip-chunked HDF5 images would dominate a CPU step.
-(At the paper's scale, 50 demos × ~200 frames × 2 views of 128×128, that is ~1 GB of uint8.)
+The whole dataset is read into memory once, the images already at the policy's resolution
+(`resize_images`, which rollouts apply too): random access into gzip-chunked HDF5 images would
+dominate a CPU step. (50 demos × ~100 frames × 2 views are ~120 MB at 64×64, ~500 MB at the
+recorded 128×128.)
 
 Normalisation statistics (mean, std per state and action dimension) are computed from the
 data and travel in the checkpoint, so a policy normalises its inputs the way it was trained.
@@ -17,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from torch.nn import functional
 from torch.utils.data import Dataset
 
 from acef.errors import InputError
@@ -57,6 +59,19 @@ def compute_stats(states: np.ndarray, actions: np.ndarray) -> Stats:
                  actions.mean(0), np.maximum(actions.std(0), MIN_STD))
 
 
+def resize_images(images: np.ndarray, size: tuple[int, int] | None) -> np.ndarray:
+    """uint8 (..., H, W, 3) images area-averaged to `size` (height, width); None: unchanged.
+
+    The one resampling of demonstrations and rollouts alike, so both see the same pixels."""
+    if size is None or tuple(images.shape[-3:-1]) == tuple(size):
+        return images
+    lead = images.shape[:-3]
+    x = torch.from_numpy(np.ascontiguousarray(images.reshape(-1, *images.shape[-3:])))
+    x = functional.interpolate(x.permute(0, 3, 1, 2).float(), size=tuple(size), mode="area")
+    out = x.round().clamp(0, 255).to(torch.uint8).permute(0, 2, 3, 1).numpy()
+    return out.reshape(*lead, *out.shape[1:])
+
+
 def key_slices(sizes: Sequence[tuple[str, int]]) -> dict[str, slice]:
     """Where each key lives in the concatenated vector."""
     out, start = {}, 0
@@ -76,7 +91,7 @@ class DemoDataset(Dataset):
 
     def __init__(self, path: str | Path, state_keys: Sequence[str], action_keys: Sequence[str],
                  chunk: int, camera_keys: Sequence[str] = (), stats: Stats | None = None,
-                 successful_only: bool = True):
+                 successful_only: bool = True, image_size: tuple[int, int] | None = None):
         self.path = Path(path)
         self.chunk = chunk
         keys = [*state_keys, *camera_keys, *action_keys]
@@ -88,11 +103,19 @@ class DemoDataset(Dataset):
                 raise InputError(f"{path}: no keys {missing}; it has {list(reader.features)}")
             self.features = reader.features
             self.env_args = reader.env_args
-            chosen = [k for k in reader
-                      if not successful_only or reader.episode_attrs(k).get("success", True)]
+            attrs = {k: reader.episode_attrs(k) for k in reader}
+            chosen = [k for k in reader if not successful_only or attrs[k].get("success", True)]
             if not chosen:
-                raise InputError(f"{path}: no successful episodes to learn from")
-            episodes = [reader.read_episode(k, keys)["frames"] for k in chosen]
+                raise InputError(f"{path}: none of its {len(reader)} episodes succeeded, "
+                                 "nothing to learn from (`acef dataset info` says why they "
+                                 "failed; `acef record --successes N` records until N succeed)")
+            self.episode_attrs = [attrs[k] for k in chosen]
+            episodes = []
+            for k in chosen:
+                frames = reader.read_episode(k, keys)["frames"]
+                for cam in camera_keys:
+                    frames[cam] = resize_images(frames[cam], image_size)
+                episodes.append(frames)
         self.state_slices = key_slices([(k, self.features[k]["shape"][0]) for k in state_keys])
         self.action_slices = key_slices([(k, self.features[k]["shape"][0])
                                          for k in action_keys])

@@ -26,8 +26,18 @@ import numpy as np
 import torch
 
 from acef.errors import InputError
-from acef.learn.act import ACT, ACTConfig, TemporalEnsembler, act_loss, make_config
-from acef.learn.data import DemoDataset, Stats
+from acef.feedback.spring import FeedbackConfig
+from acef.learn.act import (
+    ACT,
+    DEFAULT_CONFIG,
+    ACTConfig,
+    TemporalEnsembler,
+    act_loss,
+    make_config,
+)
+from acef.learn.data import DemoDataset, Stats, resize_images
+from acef.learn.inputs import check_keys, choose_inputs
+from acef.record.hdf5 import DatasetReader
 
 FORMAT = "acef-act-1"
 
@@ -35,6 +45,35 @@ FORMAT = "acef-act-1"
 def log_path(ckpt: str | Path) -> Path:
     """The JSON-lines loss log that sits next to checkpoint `ckpt`."""
     return Path(ckpt).with_suffix(".jsonl")
+
+
+def loss_plot_path(ckpt: str | Path) -> Path:
+    """The loss curve PNG that sits next to checkpoint `ckpt`."""
+    path = Path(ckpt)
+    return path.with_name(f"{path.stem}_loss.png")
+
+
+def plot_losses(log: Path, png: Path) -> None:
+    """The loss log's total, L1 and KL against the step, log-scaled, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+    if not rows:
+        return
+    fig, ax = plt.subplots(figsize=(6, 3.5), dpi=100)
+    steps = [r["step"] for r in rows]
+    for key in ("loss", "l1", "kl"):
+        ax.plot(steps, [max(r[key], 1e-8) for r in rows], label=key)
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_title(f"ACT training: {png.stem.removesuffix('_loss')}")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(png)
+    plt.close(fig)
 
 
 def _slices_to_list(slices: dict[str, slice]) -> list[list[Any]]:
@@ -90,6 +129,26 @@ def _progress(step: int, total: int, loss: float, started: float) -> None:
     print(("\r" if tty else "") + line, end=end, file=sys.stderr, flush=True)
 
 
+def dataset_meta(path: str | Path) -> dict[str, Any]:
+    """What training needs to know of a dataset before reading it: its schema, env_args and
+    the attributes of its successful episodes (those it trains on)."""
+    with DatasetReader(path) as reader:
+        if reader.features is None or len(reader) == 0:
+            raise InputError(f"{path}: not an acef dataset with episodes")
+        attrs = [reader.episode_attrs(k) for k in reader]
+        env_args = reader.env_args
+        features = reader.features
+    used = [a for a in attrs if a.get("success", True)]
+    kwargs = env_args.get("env_kwargs", {})
+    return {
+        "features": features, "env_args": env_args,
+        "task": env_args.get("env_name"), "robot": kwargs.get("robot"),
+        "feedback_on": bool(used) and all(bool(a.get("feedback")) for a in used),
+        "velocity_term": str(next((a["velocity_term"] for a in used if "velocity_term" in a),
+                                  FeedbackConfig().velocity_term)),
+    }
+
+
 def train(
     dataset_dir: str | Path,
     config: ACTConfig | str | None = None,
@@ -101,30 +160,47 @@ def train(
     progress: bool = True,
     threads: int | None = None,
     device: str = "cpu",
+    force: bool | None = None,
+    cameras: bool = True,
+    privileged: bool = False,
 ) -> dict[str, Any]:
     """Train until the step count reaches `steps` (in total: a resumed run does the rest).
 
-    `config` is an `ACTConfig` or a preset name ("tiny", "tiny_images", "paper"; default
-    "tiny"). With `resume` the checkpoint's config and stats are used (a different `config`
-    is an error) and the loss log is appended to. A checkpoint is written every `save_every`
-    steps (default: only at the end). `threads` sets torch's intra-op threads for the run
-    (1 is fastest for the tiny configs, and far faster on a shared, busy CPU). Returns a
-    summary (losses, timing, paths). `device` ("cuda" for the paper config) is where the
-    model trains; checkpoints always hold CPU tensors (bitwise resume is promised on the CPU:
-    CUDA dropout draws from its own generator, which is not checkpointed).
+    `config` is a preset name ("cpu", the default; "tiny"; "paper"), whose inputs are chosen
+    from the dataset by `acef.learn.inputs` (`cameras`, `force` — None: on when the dataset
+    was recorded with feedback on —, `privileged`), or an `ACTConfig` used as it is. With
+    `resume` the checkpoint's config and stats are used (a different `config` is an error)
+    and the loss log is appended to. A checkpoint is written every `save_every` steps
+    (default: only at the end), the loss curve as a PNG beside it. `threads` sets torch's
+    intra-op threads for the run. Returns a summary (losses, timing, paths). `device`
+    ("cuda" for the paper config) is where the model trains; checkpoints always hold CPU
+    tensors (bitwise resume is promised on the CPU: CUDA dropout draws from its own
+    generator, which is not checkpointed).
     """
     out = Path(out_ckpt)
+    meta = dataset_meta(dataset_dir)
+    wanted: ACTConfig | None = None
+    if isinstance(config, ACTConfig):
+        wanted = config
+        check_keys(meta["features"], (*config.state_keys, *config.camera_keys),
+                   str(dataset_dir))
+    elif config is not None or not resume:
+        chosen = choose_inputs(meta["features"], meta["feedback_on"], cameras=cameras,
+                               force=force, privileged=privileged, where=str(dataset_dir))
+        wanted = make_config(config or DEFAULT_CONFIG, state_keys=chosen.state_keys,
+                             camera_keys=chosen.camera_keys)
     payload = load_checkpoint(out) if resume else None
     if payload is not None:
         cfg = ACTConfig.from_dict(payload["config"])
-        wanted = make_config(config) if isinstance(config, str) else config
         if wanted is not None and wanted != cfg:
-            raise InputError(f"{out}: resuming with a config different from the checkpoint's")
+            raise InputError(f"{out}: resuming with a config different from the checkpoint's "
+                             "(resume without --config and input options)")
     else:
-        cfg = make_config(config or "tiny") if not isinstance(config, ACTConfig) else config
+        assert wanted is not None
+        cfg = wanted
     stats = Stats.from_dict(payload["stats"]) if payload is not None else None
     ds = DemoDataset(dataset_dir, cfg.state_keys, cfg.action_keys, cfg.chunk, cfg.camera_keys,
-                     stats)
+                     stats, image_size=cfg.image_size)
     start = int(payload["step"]) if payload is not None else 0
     if start > steps:
         raise InputError(f"{out} is already at step {start} > {steps}")
@@ -134,7 +210,7 @@ def train(
         log.write_text("")
     with torch_threads(threads):
         return _train(ds, cfg, payload, out, log, start, steps, log_every, save_every,
-                      progress, dataset_dir, torch.device(device))
+                      progress, dataset_dir, torch.device(device), meta)
 
 
 @contextlib.contextmanager
@@ -155,7 +231,8 @@ def torch_threads(n: int | None) -> Iterator[None]:
 
 def _train(ds: DemoDataset, cfg: ACTConfig, payload: dict[str, Any] | None, out: Path,
            log: Path, start: int, steps: int, log_every: int, save_every: int | None,
-           progress: bool, dataset_dir: str | Path, device: torch.device) -> dict[str, Any]:
+           progress: bool, dataset_dir: str | Path, device: torch.device,
+           meta: dict[str, Any]) -> dict[str, Any]:
     started = time.perf_counter()
     window: list[dict[str, float]] = []
     first_loss: float | None = None
@@ -181,6 +258,8 @@ def _train(ds: DemoDataset, cfg: ACTConfig, payload: dict[str, Any] | None, out:
                 "state_slices": _slices_to_list(ds.state_slices),
                 "action_slices": _slices_to_list(ds.action_slices),
                 "env_args": json.dumps(ds.env_args), "dataset": str(dataset_dir),
+                "task": str(meta["task"]), "robot": str(meta["robot"]),
+                "velocity_term": meta["velocity_term"],
                 "max_demo_s": max(len(a) for a in ds.actions) / ds.rate_hz,
                 "step": step, "model": _to_cpu(model.state_dict()),
                 "optimizer": _to_cpu(optimizer.state_dict()),
@@ -213,10 +292,15 @@ def _train(ds: DemoDataset, cfg: ACTConfig, payload: dict[str, Any] | None, out:
                         _progress(step, steps, last["loss"], started)
                 if save_every and step % save_every == 0 and step != steps:
                     checkpoint(step)
+                    plot_losses(log, loss_plot_path(out))
         checkpoint(steps)
+    plot_losses(log, loss_plot_path(out))
     wall = time.perf_counter() - started
     return {
-        "ckpt": str(out), "log": str(log), "start_step": start, "steps": steps,
+        "ckpt": str(out), "log": str(log), "loss_plot": str(loss_plot_path(out)),
+        "start_step": start, "steps": steps, "task": meta["task"], "robot": meta["robot"],
+        "inputs": {"state": list(cfg.state_keys), "cameras": list(cfg.camera_keys)},
+        "samples_per_s": cfg.batch_size * (steps - start) / wall if wall > 0 else None,
         "first_loss": first_loss, "final": last, "wall_seconds": wall,
         "steps_per_s": (steps - start) / wall if wall > 0 else None,
         "episodes": ds.episodes, "frames": len(ds), "config": cfg.to_dict(),
@@ -238,6 +322,10 @@ class ACTPolicy:
             (int(payload["image_size"][0]), int(payload["image_size"][1]))
             if payload["image_size"] else None)
         self.camera_keys = cfg.camera_keys
+        self.task = str(payload["task"])
+        self.robot = str(payload["robot"])
+        self.velocity_term = str(payload["velocity_term"])
+        self.dataset = str(payload["dataset"])
         self.max_demo_s = float(payload["max_demo_s"])
         self.model = ACT(cfg, int(payload["state_dim"]), int(payload["action_dim"]),
                          self.image_size)
@@ -256,6 +344,12 @@ class ACTPolicy:
     def rate_hz(self) -> float:
         return float(self.env_args.get("env_kwargs", {}).get("record_hz", 20.0))
 
+    @property
+    def render_size(self) -> tuple[int, int] | None:
+        """The size the demonstrations' cameras were rendered at (rollouts render so too)."""
+        size = self.env_args.get("env_kwargs", {}).get("image_size")
+        return (int(size[0]), int(size[1])) if self.camera_keys and size else None
+
     def reset(self) -> None:
         if self.ensembler is not None:
             self.ensembler.reset()
@@ -268,7 +362,8 @@ class ACTPolicy:
         x = torch.from_numpy(self.stats.norm_state(state).astype(np.float32))[None]
         images = None
         if self.camera_keys:
-            stack = np.stack([np.asarray(obs[k]) for k in self.camera_keys])
+            stack = resize_images(np.stack([np.asarray(obs[k]) for k in self.camera_keys]),
+                                  self.image_size)
             images = torch.from_numpy(stack).permute(0, 3, 1, 2).float()[None]
         with torch.no_grad():
             pred, _, _ = self.model(x, images)

@@ -41,6 +41,7 @@ import os
 import queue
 import threading
 import zlib
+from collections import Counter
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,7 @@ import h5py
 import numpy as np
 
 from acef.errors import InputError
+from acef.metrics.intervals import wilson
 from acef.record.replay import STATE_SPEC
 from acef.record.schema import (
     ACTION_PREFIX,
@@ -60,6 +62,7 @@ from acef.record.schema import (
     features_from_json,
     features_to_json,
     infer_features,
+    input_groups,
     is_image,
 )
 
@@ -593,6 +596,9 @@ def dataset_info(path: str | Path) -> dict[str, Any]:
                 text = json.dumps(value) if not isinstance(value, str) else value
                 counts[text] = counts.get(text, 0) + 1
         successes = sum(bool(a.get("success")) for a in attrs)
+        failures = Counter(str(a.get("failure") or "unknown") for a in attrs
+                           if not a.get("success"))
+        feedback_on = bool(attrs) and all(bool(a.get("feedback")) for a in attrs)
         folder = episodes_dir(file)
         size = file.stat().st_size + sum(p.stat().st_size for p in folder.glob("demo_*.hdf5"))
         return {
@@ -602,6 +608,10 @@ def dataset_info(path: str | Path) -> dict[str, Any]:
             "total_attr": reader.total,
             "successes": successes,
             "success_rate": successes / len(lengths) if lengths else None,
+            "success_interval": wilson(successes, len(lengths)).to_dict(),
+            "failures": dict(failures.most_common()),
+            "dropped_frames": sum(int(a.get("dropped_frames", 0)) for a in attrs),
+            "inputs": input_groups(reader.features or {}, feedback_on),
             "length": {"min": min(lengths), "max": max(lengths),
                        "mean": sum(lengths) / len(lengths)} if lengths else None,
             "duration_s": sum(durations) if durations else None,
@@ -618,9 +628,12 @@ def dataset_info(path: str | Path) -> dict[str, Any]:
 def format_info(info: Mapping[str, Any]) -> str:
     """`dataset_info` as text for `acef dataset info`."""
     lines = [f"dataset   {info['path']}"]
-    rate = info["success_rate"]
+    ci = info["success_interval"]
     lines.append(f"episodes  {info['episodes']}  ({info['successes']} successful"
-                 + (f", {rate:.0%}" if rate is not None else "") + ")")
+                 + (f", {ci['estimate']:.0%} [{ci['low']:.0%}, {ci['high']:.0%}] Wilson 95 %"
+                    if ci["estimate"] is not None else "") + ")")
+    for cause, count in info["failures"].items():
+        lines.append(f"  failed  {count}: {cause}")
     frames = f"frames    {info['frames']}"
     if info["total_attr"] != info["frames"]:
         frames += f"  (WARNING: data.attrs['total'] says {info['total_attr']})"
@@ -630,8 +643,15 @@ def format_info(info: Mapping[str, Any]) -> str:
         lines.append(f"length    min {ln['min']}  mean {ln['mean']:.1f}  max {ln['max']}")
     if info["duration_s"] is not None:
         lines.append(f"duration  {info['duration_s']:.1f} s")
+    lines.append(f"dropped   {info['dropped_frames']} frames")
     lines.append(f"size      {info['size_bytes'] / 2**20:.1f} MiB")
     lines.append(f"env_args  {json.dumps(info['env_args'])}")
+    lines.append("policy inputs (acef train)")
+    for group, g in info["inputs"].items():
+        state = ("missing" if g["missing"] else
+                 "default" if g["default"] else "available, not by default")
+        keys = ", ".join(k + (" (missing)" if k in g["missing"] else "") for k in g["keys"])
+        lines.append(f"  {group:<11}{state:<27}{keys}")
     lines.append("features")
     for key, f in info["features"].items():
         shape = "x".join(str(s) for s in f["shape"])

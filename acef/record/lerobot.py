@@ -6,13 +6,21 @@ Written directly with pyarrow and PyAV (the `lerobot` package is not a dependenc
     meta/episodes/chunk-000/file-000.parquet, data/chunk-000/file-000.parquet,
     videos/<key>/chunk-000/file-000.mp4   (all episodes of one camera, back to back)
 
-Where the force cue goes: LeRobot's ACT reads only `observation.state`, `observation.
-environment_state` and images, so a column named `observation.force` is silently ignored by
-it. The force-feedback channels (Δee, factor, leader torque) are therefore concatenated into
-`observation.environment_state` (its `names` say which entry is which), and also kept as
-separate `observation.force.*` columns for analysis. `action` is joint targets + gripper.
-Everything else recorded becomes `observation.<group>.<name>` (not read by ACT, kept for
-analysis); `sim/state` stays float64 so replays from the export stay exact.
+What goes where: LeRobot's ACT reads only `observation.state`, `observation.
+environment_state` and images (`observation.images.*`), so a column named `observation.force`
+is silently ignored by it. `observation.state` is acef's qpos input (arm joints and, when
+recorded, the gripper's opening); `observation.environment_state` holds the force channels a
+policy can have (`force/tracking_error`, `force/tracking_factor`: see
+`acef.record.observation`), or, for datasets recorded before those existed, the loop's Δee,
+factor and leader torque; its `names` say which entry is which. Each source is also kept as
+its own `observation.force.*` column. `action` is joint targets + gripper. Everything else
+recorded becomes `observation.<group>.<name>` (not read by ACT, kept for analysis:
+`observation.privileged.object_pose` among them); `sim/state` stays float64 so replays from
+the export stay exact.
+
+Training on an export with LeRobot's own trainer (which is not installed here: see the
+README) reads `--dataset.root=OUT`; `lerobot-train --policy.type=act` then takes both cameras,
+`observation.state` and `observation.environment_state` as ACT's inputs.
 """
 
 from __future__ import annotations
@@ -39,7 +47,9 @@ DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
 TASKS_PATH = "meta/tasks.parquet"
-ENV_STATE_KEYS = ("force/delta_ee", "force/factor", "force/leader_torque")
+ENV_STATE_KEYS = ("force/tracking_error", "force/tracking_factor")
+LEGACY_ENV_STATE_KEYS = ("force/delta_ee", "force/factor", "force/leader_torque")
+STATE_KEYS = ("robot/qpos", "robot/gripper")
 DEFAULT_FEATURES = {
     "timestamp": {"dtype": "float32", "shape": [1], "names": None},
     "frame_index": {"dtype": "int64", "shape": [1], "names": None},
@@ -83,9 +93,15 @@ def _names(features: Features, sources: Sequence[str]) -> list[str]:
     return out
 
 
-def plan_columns(features: Features, env_state_keys: Sequence[str] = ENV_STATE_KEYS
+def plan_columns(features: Features, env_state_keys: Sequence[str] | None = None
                  ) -> tuple[list[_Column], list[str]]:
-    """The numeric LeRobot columns and the camera keys, from an acef schema."""
+    """The numeric LeRobot columns and the camera keys, from an acef schema.
+
+    `env_state_keys` (default: `ENV_STATE_KEYS` when the schema has them, else the legacy
+    ones) are concatenated into `observation.environment_state`."""
+    if env_state_keys is None:
+        env_state_keys = (ENV_STATE_KEYS if all(k in features for k in ENV_STATE_KEYS)
+                          else LEGACY_ENV_STATE_KEYS)
     cols: list[_Column] = []
     used: set[str] = set()
 
@@ -94,7 +110,7 @@ def plan_columns(features: Features, env_state_keys: Sequence[str] = ENV_STATE_K
         used.update(sources)
 
     if "robot/qpos" in features:
-        add("observation.state", ["robot/qpos"])
+        add("observation.state", [k for k in STATE_KEYS if k in features])
     env = [k for k in env_state_keys if k in features]
     if env:
         cols.append(_Column("observation.environment_state", env, "float32",
@@ -179,7 +195,7 @@ def export_lerobot(
     *,
     task: str | None = None,
     robot_type: str | None = None,
-    env_state_keys: Sequence[str] = ENV_STATE_KEYS,
+    env_state_keys: Sequence[str] | None = None,
     codec: str | None = None,
     overwrite: bool = False,
 ) -> dict[str, Any]:
@@ -366,6 +382,17 @@ def validate_lerobot(out_dir: str | Path) -> list[str]:
     video_keys = [k for k, f in feats.items() if f.get("dtype") == "video"]
     data_keys = [k for k, f in feats.items() if f.get("dtype") not in ("video", "image")]
     problems += [f"default feature {k!r} missing" for k in DEFAULT_FEATURES if k not in feats]
+    # what LeRobot's `dataset_to_policy_features` and ACT's `validate_features` ask of them
+    for key in video_keys:
+        shape, names = feats[key].get("shape", []), feats[key].get("names") or []
+        if len(shape) != 3 or len(names) != 3 or names[2] not in ("channel", "channels"):
+            problems.append(f"video {key!r}: LeRobot needs (height, width, channels), got "
+                            f"shape {shape} names {names}")
+    if "action" not in feats:
+        problems.append("no 'action' feature: LeRobot's policies have nothing to predict")
+    if not video_keys and "observation.environment_state" not in feats:
+        problems.append("neither images nor observation.environment_state: LeRobot's ACT "
+                        "refuses such a dataset")
     if problems:
         return problems
 

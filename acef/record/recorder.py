@@ -43,12 +43,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import mujoco
 import numpy as np
 
 from acef.errors import InputError
 from acef.record.hdf5 import DatasetWriter
-from acef.record.replay import restore_state
+from acef.record.observation import StateRenderer
 from acef.record.schema import CAMERA_PREFIX, STATE_KEY, Features
 from acef.robots.scene import ROBOT_PREFIX
 
@@ -318,39 +317,6 @@ def _watch_parent() -> None:
     os._exit(3)
 
 
-class _Renderer:
-    """The child's model, data and offscreen renderer; rebuilt when an episode's XML differs."""
-
-    def __init__(self, xml: str, cameras: Mapping[str, str], size: tuple[int, int]):
-        self.xml = xml
-        self.model = mujoco.MjModel.from_xml_string(xml)
-        self.data = mujoco.MjData(self.model)
-        self.cameras = dict(cameras)
-        self.renderer: mujoco.Renderer | None = None
-        if cameras:
-            for name in cameras.values():
-                self.model.camera(name)  # a clear KeyError now rather than at the first frame
-            self.renderer = mujoco.Renderer(self.model, *size)
-            flags = self.renderer.scene.flags
-            for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
-                         mujoco.mjtRndFlag.mjRND_SKYBOX):
-                flags[flag] = 0  # software GL: these triple the cost of a small frame
-
-    def images(self, state: np.ndarray) -> dict[str, np.ndarray]:
-        if self.renderer is None:
-            return {}
-        restore_state(self.model, self.data, state)
-        out = {}
-        for key, camera in self.cameras.items():
-            self.renderer.update_scene(self.data, camera=camera)
-            out[CAMERA_PREFIX + key] = self.renderer.render()
-        return out
-
-    def close(self) -> None:
-        if self.renderer is not None:
-            self.renderer.close()
-
-
 def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
                  results: multiprocessing.Queue, slots: Any) -> None:
     """The render process: one `DatasetWriter`, frames rendered and written in queue order."""
@@ -364,7 +330,8 @@ def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
     size = next((tuple(f["shape"][:2]) for k, f in features.items()
                  if k.startswith(CAMERA_PREFIX)), (0, 0))
     try:
-        scene = _Renderer(config["model_xml"], cameras, size)
+        scene_xml = config["model_xml"]
+        scene = StateRenderer(scene_xml, cameras, size)
         writer = DatasetWriter(config["path"], config["env_args"], config["model_xml"],
                                features, gzip_level=config["gzip_level"])
     except BaseException:
@@ -383,9 +350,9 @@ def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
             if kind == "begin":
                 failed, frames = None, 0
                 _, attrs, xml = message
-                if xml is not None and xml != scene.xml:
+                if xml is not None and xml != scene_xml:
                     scene.close()
-                    scene = _Renderer(xml, cameras, size)
+                    scene_xml, scene = xml, StateRenderer(xml, cameras, size)
                 writer.begin_episode(attrs, model_xml=xml)
             elif kind == "frame" and failed is None:
                 t1 = time.perf_counter()

@@ -23,6 +23,32 @@ LEADER_JOINTS = ["j1", "j2", "j3"]
 STATE_KEY = "sim/state"
 CAMERA_PREFIX = "camera/"
 ACTION_PREFIX = "action/"
+PRIVILEGED_PREFIX = "privileged/"  # simulator truth for analysis: never a default policy input
+OBJECT_POSE = PRIVILEGED_PREFIX + "object_pose"
+POSE_AXES = ("x", "y", "z", "yaw")
+
+# What a policy may read, by group, and the frame keys each group needs ("qpos" is ACT's qpos:
+# the arm joints and the gripper's opening). `acef.learn.inputs` chooses among them.
+POLICY_INPUTS: dict[str, tuple[str, ...]] = {
+    "qpos": ("robot/qpos", "robot/gripper"),
+    "cameras": ("camera/agentview", "camera/wrist"),
+    "force": ("force/tracking_error", "force/tracking_factor"),
+    "privileged": (OBJECT_POSE,),
+}
+
+
+DEFAULT_INPUTS = ("qpos", "cameras")  # the paper's inputs; "force" joins when feedback was on
+
+
+def input_groups(features: Mapping[str, Any], feedback_on: bool) -> dict[str, dict[str, Any]]:
+    """Each policy input group of `POLICY_INPUTS`: its keys, those the schema lacks, and
+    whether a policy uses it by default on data recorded with `feedback_on` (all episodes)."""
+    out = {}
+    for group, keys in POLICY_INPUTS.items():
+        missing = [k for k in keys if k not in features]
+        default = group in DEFAULT_INPUTS or (group == "force" and feedback_on)
+        out[group] = {"keys": list(keys), "missing": missing, "default": default}
+    return out
 
 
 def _vec(names: Sequence[str], dtype: str = "float64") -> dict[str, Any]:
@@ -35,12 +61,16 @@ def frame_features(
     cameras: Sequence[str] = ("agentview", "wrist"),
     image_size: tuple[int, int] = (128, 128),
     joint_names: Sequence[str] | None = None,
+    gripper: int = 0,
+    objects: Sequence[str] = (),
 ) -> Features:
     """The features of one teleop frame for a `dof`-joint follower.
 
-    `state_size` is `mj_stateSize(model, mjSTATE_INTEGRATION)` of the scene being recorded
-    (see `acef.record.replay.state_size`); pass 0 to record without simulator state (real robot).
-    `image_size` is (height, width).
+    `gripper` is the number of gripper actuators (`robot/gripper`: their lengths, the fingers'
+    opening); `objects` names the task's free objects (`privileged/object_pose`: x, y, z and
+    yaw of each, world frame). `state_size` is `mj_stateSize(model, mjSTATE_INTEGRATION)` of
+    the scene being recorded (see `acef.record.replay.state_size`); pass 0 to record without
+    simulator state (real robot). `image_size` is (height, width).
     """
     if dof <= 0:
         raise ValueError(f"dof must be positive, got {dof}")
@@ -51,6 +81,7 @@ def frame_features(
     features: Features = {
         "robot/qpos": _vec(joints),
         "robot/qvel": _vec(joints),
+        **({"robot/gripper": _vec([f"actuator{i}" for i in range(gripper)])} if gripper else {}),
         "action/q_target": _vec(joints),
         "action/gripper": _vec(["closure"]),
         "ee/target_pos": _vec(XYZ),
@@ -61,10 +92,14 @@ def frame_features(
         "force/factor": _vec(["factor"]),
         "force/leader_torque": _vec(LEADER_JOINTS),
         "force/virtual_target": _vec(XYZ),
+        "force/tracking_error": _vec(XYZ),
+        "force/tracking_factor": _vec(["factor"]),
         "leader/q": _vec(LEADER_JOINTS),
         "imu/quat": _vec(WXYZ),
         "time": _vec(["t"]),
     }
+    if objects:
+        features[OBJECT_POSE] = _vec([f"{name}_{axis}" for name in objects for axis in POSE_AXES])
     if state_size > 0:
         features[STATE_KEY] = {
             "dtype": "float64",

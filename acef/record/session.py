@@ -2,10 +2,12 @@
 
 `RecordingSession.tick()` is `TeleopLoop.tick()` plus, while an episode is open and every
 1/rate_hz s of sim time, one numeric frame handed to the recorder (images are rendered by its
-process). Episodes are opened and closed by the caller: `record_sim` for scripted simulated
-operators, or `run_with_signals` for a person at the leader arm:
+process). Episodes are opened and closed by the caller: `record_sim` for simulated operators
+(by default one that solves the task through the leader, the IMU and the trigger, as a
+person would), or `run_with_signals` for a person at the leader arm:
 
-    SIGUSR1   start an episode / stop it and commit it (success = True)
+    SIGUSR1   start an episode / stop it and commit it (success: the task's verdict when
+              recording a task, else True)
     SIGUSR2   discard the open episode
     SIGINT, SIGTERM   stop the session (an open episode is discarded, committed ones are kept)
 
@@ -19,7 +21,7 @@ import contextlib
 import signal
 import sys
 import time
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,24 +31,38 @@ import mujoco
 import numpy as np
 
 from acef.errors import InputError
-from acef.feedback.spring import FeedbackConfig
+from acef.feedback.spring import FeedbackConfig, VirtualSpring
+from acef.metrics.intervals import wilson
+from acef.operator.strategies import SENSES, STRATEGIES
+from acef.record.observation import Observer
 from acef.record.recorder import SIM_CAMERAS, OnFull, RateGate, Recorder
 from acef.record.replay import capture_state, state_size
-from acef.record.schema import STATE_KEY, frame_features
+from acef.record.schema import STATE_KEY, Features, frame_features
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout, build_scene, portable_scene_xml
 from acef.robots.spec import RobotSpec
-from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.sim.builder import (
+    Plan,
+    RobotWaypoints,
+    ScriptedPlan,
+    SimTeleop,
+    TaskOperator,
+    build_sim_teleop,
+)
 from acef.sim.demo import NOMINAL_SECONDS, demo_plan
 from acef.sim.follower import SimFollower, substeps_for
-from acef.sim.tasks import make_task
+from acef.sim.outcome import Progress, failure_cause
+from acef.sim.tasks import TaskBase, make_task
+from acef.sim.trial import run_trial
 from acef.teleop.interfaces import OrientationSource
 from acef.teleop.loop import TeleopLoop, Tick
 
-# A task from the task suite may carry a plan for the simulated operator under this name:
+# A task from the task suite may carry a plan for the scripted operator under this name:
 # `operator_plan(home, table, rng) -> RobotWaypoints` (robot frame, as `demo_plan`'s plan).
 # Tasks without one are recorded with the seeded demo plan.
 TASK_PLAN_ATTR = "operator_plan"
+OPERATORS = (*SENSES, "script")  # a task operator's senses, or the scripted plan
+MAX_SECONDS = 40.0  # simulated cap on a task operator's episode (as the collection experiment)
 
 
 class LatchedImu:
@@ -65,41 +81,54 @@ class LatchedImu:
         return self.last
 
 
+def sim_features(follower: SimFollower, cameras: Mapping[str, str],
+                 image_size: tuple[int, int]) -> Features:
+    """The schema of `SimFrames` for this follower's scene (its gripper and objects)."""
+    observer = Observer(follower)
+    spec = follower.spec
+    return frame_features(len(spec.arm_joints), state_size(follower.model), tuple(cameras),
+                          image_size, joint_names=spec.arm_joints,
+                          gripper=observer.gripper_size, objects=observer.object_names)
+
+
 class SimFrames:
     """The numeric frame of a tick: the loop's values plus the follower's state.
 
-    `robot/*`, `ee/pos`, `ee/quat` and `sim/state` all describe the instant after the tick's
-    physics step, the state that is stored and rendered. (`Tick.ee` is read before the step
-    integrates, one physics step earlier: it is what Δee was computed from.) The EE pose comes
-    from a scratch `MjData`, so the loop's own data is never touched.
+    The follower's keys (`robot/*`, `ee/*`, `privileged/object_pose`, `force/tracking_*`) are
+    `Observer`'s, the functions policy rollouts read, and like `sim/state` describe the
+    instant after the tick's physics step, the state that is stored and rendered. (`Tick.ee`
+    is read before the step integrates, one physics step earlier: it is what Δee was computed
+    from.)
     """
 
-    def __init__(self, follower: SimFollower, imu: LatchedImu, with_state: bool = True):
+    def __init__(self, follower: SimFollower, imu: LatchedImu, spring: VirtualSpring,
+                 with_state: bool = True):
         self.follower = follower
         self.imu = imu
+        self.spring = spring
         self.with_state = with_state
-        self._scratch = mujoco.MjData(follower.model)
-        self._quat = np.empty(4)
+        self.observer = Observer(follower)
+        self._last_target: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """A new episode: its first tracking cue is that of holding still (zero)."""
+        self._last_target = None
 
     def __call__(self, tick: Tick) -> dict[str, np.ndarray]:
-        f, scratch = self.follower, self._scratch
-        model, data = f.model, f.data
-        scratch.qpos[:] = data.qpos
-        scratch.mocap_pos[:] = data.mocap_pos
-        scratch.mocap_quat[:] = data.mocap_quat
-        mujoco.mj_kinematics(model, scratch)
-        site = f.index.tcp_site
-        mujoco.mju_mat2Quat(self._quat, scratch.site_xmat[site])
         fb = tick.feedback
-        frame = {
-            "robot/qpos": f.q,
-            "robot/qvel": f.qd,
-            "action/q_target": np.array(tick.q_target, dtype=float),
+        frame = self.observer.observe()
+        q_target = np.array(tick.q_target, dtype=float)
+        # the cue of the previous frame's command, as a policy at this rate holds its last
+        # action: this frame's own target (the action to be learnt) must not leak into it
+        held = frame["robot/qpos"] if self._last_target is None else self._last_target
+        frame.update(self.observer.tracking_cue(held, self.spring.held_speed,
+                                                self.spring.config))
+        self._last_target = q_target
+        frame.update({
+            "action/q_target": q_target,
             "action/gripper": np.array([tick.gripper], dtype=float),
             "ee/target_pos": np.array(tick.ee_target, dtype=float),
             "ee/target_quat": np.array(tick.ee_quat_target, dtype=float),
-            "ee/pos": scratch.site_xpos[site] - f.base,
-            "ee/quat": self._quat.copy(),
             "force/delta_ee": np.array(fb.delta_ee, dtype=float),
             "force/factor": np.array([fb.factor], dtype=float),
             "force/leader_torque": np.array(tick.leader_torque, dtype=float),
@@ -107,17 +136,50 @@ class SimFrames:
             "leader/q": np.array(tick.leader_q, dtype=float),
             "imu/quat": np.array(self.imu.last, dtype=float),
             "time": np.array([tick.time]),
-        }
+        })
         if self.with_state:
-            frame[STATE_KEY] = capture_state(model, data)
+            frame[STATE_KEY] = capture_state(self.follower.model, self.follower.data)
         return frame
+
+
+class TaskJudge:
+    """A task graded while a person records it: its objects redrawn before every episode
+    (seeded by the episode number), its metrics stepped every tick, success and failure cause
+    read when the person ends the episode."""
+
+    def __init__(self, task: TaskBase, follower: SimFollower, seed: int = 0):
+        self.task, self.follower, self.seed = task, follower, seed
+        self.progress = Progress(task, follower.model)
+        self._t0 = 0.0
+
+    def reset(self, episode: int) -> None:
+        """Redraw the scene for episode `episode` (between episodes)."""
+        f = self.follower
+        self.task.reset(f.model, f.data, np.random.default_rng([self.seed, episode]))
+
+    def begin(self) -> None:
+        self.progress = Progress(self.task, self.follower.model)
+        self._t0 = float(self.follower.data.time)
+
+    def step(self) -> None:
+        self.task.step_metrics(self.follower.model, self.follower.data)
+        self.progress.update(self.follower.data)
+
+    def outcome(self) -> tuple[bool, dict[str, Any]]:
+        model, data = self.follower.model, self.follower.data
+        self.task.finish(model, data)
+        metrics = self.task.metrics()
+        success = bool(self.task.success(model, data))
+        cause = failure_cause(success, self.progress, metrics, "operator stopped")
+        return success, {"task_metrics": _scalars(metrics), "failure": cause or "",
+                         "time_s": float(data.time) - self._t0}
 
 
 class RecordingSession:
     """Ticks a loop; while an episode is open, every 1/rate_hz s of sim time one frame is
     built by `frames` and queued on `recorder`. `on_frame` (optional) sees each queued frame,
-    e.g. for a live plot. The loop's telemetry covers its ticks; the recorder's own time per
-    frame is in `recorder.stats`.
+    e.g. for a live plot; `judge` (optional) grades a task every tick. The loop's telemetry
+    covers its ticks; the recorder's own time per frame is in `recorder.stats`.
     """
 
     def __init__(
@@ -127,12 +189,14 @@ class RecordingSession:
         recorder: Recorder,
         rate_hz: float = 20.0,
         on_frame: Callable[[dict[str, np.ndarray]], None] | None = None,
+        judge: TaskJudge | None = None,
     ):
         self.loop = loop
         self.frames = frames
         self.recorder = recorder
         self.gate = RateGate(rate_hz)
         self.on_frame = on_frame
+        self.judge = judge
 
     @property
     def recording(self) -> bool:
@@ -141,6 +205,8 @@ class RecordingSession:
     def begin_episode(self, attrs: Mapping[str, Any] | None = None,
                       model_xml: str | None = None) -> None:
         self.gate.reset()
+        if isinstance(self.frames, SimFrames):
+            self.frames.reset()
         self.recorder.begin_episode(attrs, model_xml)
 
     def end_episode(self, success: bool, extra_attrs: Mapping[str, Any] | None = None) -> None:
@@ -151,6 +217,8 @@ class RecordingSession:
 
     def tick(self) -> Tick:
         tick = self.loop.tick()
+        if self.judge is not None:
+            self.judge.step()
         if self.recorder.recording and self.gate.due(tick.time):
             frame = self.frames(tick)
             if self.recorder.add(frame) and self.on_frame is not None:
@@ -200,14 +268,19 @@ def run_with_signals(
 ) -> list[Any]:
     """Tick until SIGINT/SIGTERM (or `max_ticks`), with episodes under signal control.
 
-    `episode_attrs(k)` gives the attributes of the k-th episode started. `on_event(name, x)`
-    is told "ready" (None) once the handlers are installed (a signal sent earlier kills the
-    process: SIGUSR1's default action), then "begin" (k), "end" (k), "discard" (k) and
-    "committed" (`EpisodeResult`) as they happen. Returns every `EpisodeResult` (the recorder
-    is closed on the way out).
+    `episode_attrs(k)` gives the attributes of the k-th episode started. With a `judge` on
+    the session an episode's success and failure cause are the task's when it is stopped, and
+    the task's objects are redrawn after each episode. `on_event(name, x)` is told "ready"
+    (None) once the handlers are installed (a signal sent earlier kills the process:
+    SIGUSR1's default action), then "begin" (k), "end" (k), "discard" (k) and "committed"
+    (`EpisodeResult`) as they happen. Returns every `EpisodeResult` (the recorder is closed
+    on the way out).
     """
     notify = on_event or (lambda name, value: None)
+    judge = session.judge
     results, started, ticks = [], 0, 0
+    if judge is not None:
+        judge.reset(0)
     try:
         with EpisodeSignals() as signals:
             notify("ready", None)  # the handlers are in place: signals may be sent
@@ -218,14 +291,19 @@ def run_with_signals(
                 for event in events:
                     if event == "toggle" and not session.recording:
                         session.begin_episode(episode_attrs(started))
+                        if judge is not None:
+                            judge.begin()
                         notify("begin", started)
                         started += 1
                     elif event == "toggle":
-                        session.end_episode(True)
+                        success, extra = judge.outcome() if judge is not None else (True, {})
+                        session.end_episode(success, extra)
                         notify("end", started - 1)
                     elif event == "discard" and session.recording:
                         session.discard_episode()
                         notify("discard", started - 1)
+                    if judge is not None and not session.recording:
+                        judge.reset(started)  # a fresh scene before the next start
                 session.tick()
                 ticks += 1
                 if ticks % 100 == 0:
@@ -257,14 +335,32 @@ def varied_plan(rng: np.random.Generator) -> Plan:
     return plan
 
 
+def resolve_operator(task: str | None, operator: str | None) -> str:
+    """The operator a recording uses: `operator` if it can do `task`; by default the task's
+    simulated operator with touch and sight ("force"), and the scripted plan for free space
+    or a task no simulated operator knows."""
+    if operator is not None and operator not in OPERATORS:
+        raise InputError(f"unknown operator '{operator}'; valid: {', '.join(OPERATORS)}")
+    known = task is not None and task in STRATEGIES
+    if operator is None:
+        return "force" if known else "script"
+    if operator != "script" and not known:
+        where = f"task '{task}'" if task is not None else "the free-space demo (no --task)"
+        raise InputError(f"no simulated operator solves {where}; record it with "
+                         f"--operator script, or pick a task of: {', '.join(STRATEGIES)}")
+    return operator
+
+
 @dataclass
 class EpisodeSystem:
-    """One episode's simulation: the wired system, the model text it runs and its task."""
+    """One episode's simulation: the wired system, the model text it runs, its task, how long
+    it may run (s) and who operates it."""
 
     system: SimTeleop
     model_xml: str
-    task: Any | None
+    task: TaskBase | None
     duration: float
+    operator: str
 
 
 def episode_system(
@@ -273,26 +369,77 @@ def episode_system(
     seed: int,
     task: str | None = None,
     max_seconds: float | None = None,
+    operator: str | None = None,
 ) -> EpisodeSystem:
     """Build episode `seed`'s system, deterministically (the same seed gives the same run).
 
-    The episode lasts the operator's plan, or `max_seconds` of sim time if that is shorter.
+    A task operator runs until the task succeeds, it stops, or `max_seconds` (default
+    `MAX_SECONDS`); the scripted plan lasts its plan, cut at `max_seconds` if shorter.
 
     The follower simulates the model compiled from `portable_scene_xml`, the text that is
     stored, so replays from the dataset are exact.
     """
-    rng = np.random.default_rng(seed)
+    who = resolve_operator(task, operator)
     task_obj = make_task(task) if task is not None else None
-    task_plan = getattr(task_obj, TASK_PLAN_ATTR, None)
-    plan = varied_plan(rng) if task_plan is None else (
-        lambda home, table: task_plan(home, table, rng))
-    system = build_sim_teleop(spec, ScriptedPlan(plan), task_obj, feedback=feedback, seed=seed,
-                              portable=True)
+    if who == "script":
+        rng = np.random.default_rng(seed)
+        task_plan = getattr(task_obj, TASK_PLAN_ATTR, None)
+        plan = varied_plan(rng) if task_plan is None else (
+            lambda home, table: task_plan(home, table, rng))
+        system = build_sim_teleop(spec, ScriptedPlan(plan), task_obj, feedback=feedback,
+                                  seed=seed, portable=True)
+        duration = float(system.duration or 0.0)
+        if max_seconds is not None:
+            duration = min(duration, max_seconds)
+    else:
+        system = build_sim_teleop(spec, TaskOperator(who), task_obj, feedback=feedback,
+                                  seed=seed, portable=True)
+        duration = MAX_SECONDS if max_seconds is None else max_seconds
     system.loop.imu = LatchedImu(system.loop.imu)
-    duration = system.duration
-    if max_seconds is not None:
-        duration = min(duration, max_seconds)
-    return EpisodeSystem(system, system.model_xml, task_obj, duration)
+    assert system.model_xml is not None
+    return EpisodeSystem(system, system.model_xml, task_obj, duration, who)
+
+
+def run_episode(ep: EpisodeSystem, session: RecordingSession) -> dict[str, Any]:
+    """Run one recorded episode to its end; its outcome: success, failure cause (empty for a
+    success), simulated time, whether it timed out, and the task's metrics."""
+    follower = ep.system.follower
+    model, data = follower.model, follower.data
+    if ep.task is None:  # free space: nothing to fail
+        for _ in range(round(ep.duration / ep.system.loop.dt)):
+            session.tick()
+        return {"success": True, "failure": "", "time_s": ep.system.loop.sim_time,
+                "timed_out": False}
+    progress = Progress(ep.task, model)
+
+    def tick() -> Tick:
+        out = session.tick()
+        progress.update(data)
+        return out
+
+    if ep.operator == "script":
+        for _ in range(round(ep.duration / ep.system.loop.dt)):
+            tick()
+            ep.task.step_metrics(model, data)
+        ep.task.finish(model, data)
+        metrics = ep.task.metrics()
+        success = bool(ep.task.success(model, data))
+        ending, timed_out = "plan ended", False
+    else:
+        metrics = run_trial(ep.system, ep.duration, tick=tick)
+        success, timed_out = bool(metrics["success"]), bool(metrics["timed_out"])
+        ending = "timed out" if timed_out else "operator stopped"
+    cause = failure_cause(success, progress, metrics, ending)
+    return {"success": success, "failure": cause or "", "time_s": float(metrics["time_s"]),
+            "timed_out": timed_out, "phase": str(getattr(ep.system.operator, "label", "")),
+            "task_metrics": _scalars(metrics)}
+
+
+def _scalars(metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The numbers, flags and words of a trial's metrics (nested notes and telemetry left
+    out): what an HDF5 attribute holds natively."""
+    return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in metrics.items()
+            if isinstance(v, bool | int | float | str | np.generic)}
 
 
 def sim_env_args(spec: RobotSpec, task: str | None, rate_hz: float,
@@ -310,11 +457,12 @@ def sim_env_args(spec: RobotSpec, task: str | None, rate_hz: float,
     }
 
 
-def _progress(done: int, total: int, frames: int, started: float, label: str) -> None:
+def _progress(done: int, total: int, wins: int, frames: int, started: float,
+              label: str) -> None:
     width = 24
     filled = round(width * done / total) if total else width
     line = (f"{label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} episodes, "
-            f"{frames} frames, {time.perf_counter() - started:.1f} s")
+            f"{wins} successful, {frames} frames, {time.perf_counter() - started:.1f} s")
     end = "\n" if done == total or not sys.stderr.isatty() else ""
     print(("\r" if sys.stderr.isatty() else "") + line, end=end, file=sys.stderr, flush=True)
 
@@ -333,54 +481,62 @@ def record_sim(
     max_seconds: float | None = None,
     cameras: Mapping[str, str] = SIM_CAMERAS,
     on_full: OnFull = "block",
+    operator: str | None = None,
+    successes: int | None = None,
 ) -> dict[str, Any]:
     """Record `episodes` simulated teleoperation episodes into the dataset at `out_dir`.
 
-    Episode k runs seed `seed + k` (the operator's plan variation, the IMU noise, the task's
-    initial conditions) for the plan's duration, cut at `max_seconds` if given. Episodes are
-    committed one by one, each with robot, task, seed, feedback, velocity_term and success.
-    `on_full="block"` makes the (non-real-time) simulation wait for the renderer rather
-    than drop frames. Appends when `out_dir` already holds a dataset of the same env_args.
+    `operator`: "force" (the task's simulated operator, with touch and sight; the default for
+    a task that has one), "vision" (sight only) or "script" (the seeded demo plan, or the
+    task's `operator_plan`; the default for free space). A task operator's episode ends at
+    the task's success, when it stops, or at `max_seconds` (default 40 s simulated).
+    Episode k runs seed `seed + k` (the task's instance, the operator's person and noise).
+    Every attempt is committed, with robot, task, seed, feedback, velocity_term, operator,
+    success and the failure cause (`acef.sim.outcome`); training keeps the successful ones.
+    With `successes` recording stops once that many episodes succeeded (`episodes` caps the
+    attempts). `on_full="block"` makes the (non-real-time) simulation wait for the renderer
+    rather than drop frames. Appends when `out_dir` already holds a dataset of the same
+    env_args.
     """
     if episodes < 1:
         raise InputError(f"episodes must be >= 1, got {episodes}")
+    if successes is not None and not 1 <= successes <= episodes:
+        raise InputError(f"successes must be between 1 and --episodes ({episodes}), "
+                         f"got {successes}")
     spec = get_spec(robot)
+    who = resolve_operator(task, operator)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
     started = time.perf_counter()
-    first = episode_system(spec, config, seed, task, max_seconds)
-    model = first.system.follower.model
-    features = frame_features(len(spec.arm_joints), state_size(model), tuple(cameras),
-                              image_size, joint_names=spec.arm_joints)
+    first = episode_system(spec, config, seed, task, max_seconds, who)
+    features = sim_features(first.system.follower, cameras, image_size)
     env_args = sim_env_args(spec, task, rate_hz, image_size, cameras, first.system.loop.dt)
-    results, ticks, loops, sim_seconds = [], [], [], 0.0
-    label = f"record {spec.name} {task or 'demo'}"
+    results, ticks, loops, outcomes, sim_seconds = [], [], [], [], 0.0
+    label = f"record {spec.name} {task or 'demo'} ({who})"
     with Recorder(out_dir, first.model_xml, features, env_args, cameras=cameras,
                   on_full=on_full) as recorder:
         for k in range(episodes):
             ep = first if k == 0 else episode_system(spec, config, seed + k, task,
-                                                               max_seconds)
-            follower = ep.system.follower
+                                                     max_seconds, who)
             session = RecordingSession(
-                ep.system.loop, SimFrames(follower, ep.system.loop.imu), recorder, rate_hz)
+                ep.system.loop, SimFrames(ep.system.follower, ep.system.loop.imu,
+                                           ep.system.loop.spring), recorder, rate_hz)
             session.begin_episode({"robot": spec.name, "task": task or "demo",
                                    "seed": seed + k, "feedback": feedback,
-                                   "velocity_term": velocity_term}, ep.model_xml)
-            for _ in range(round(ep.duration / ep.system.loop.dt)):
-                session.tick()
-                if ep.task is not None:
-                    ep.task.step_metrics(follower.model, follower.data)
-            if ep.task is not None:
-                ep.task.finish(follower.model, follower.data)
-            success = (bool(ep.task.success(follower.model, follower.data))
-                       if ep.task is not None else True)
-            extra = {"task_metrics": ep.task.metrics()} if ep.task is not None else {}
-            session.end_episode(success, extra)
+                                   "velocity_term": velocity_term, "operator": who},
+                                  ep.model_xml)
+            outcome = run_episode(ep, session)
+            success = outcome.pop("success")
+            session.end_episode(success, outcome)
+            outcomes.append({"seed": seed + k, "success": success, **outcome})
             ticks.append(ep.system.loop.times.tick_times())
             loops.append(ep.system.loop.telemetry())
             sim_seconds += ep.system.loop.sim_time
             results.extend(recorder.poll())
+            wins = sum(o["success"] for o in outcomes)
             if progress:
-                _progress(k + 1, episodes, recorder.stats.frames_sent, started, label)
+                _progress(k + 1, episodes, wins, recorder.stats.frames_sent, started, label)
+            if successes is not None and wins >= successes:
+                break
         results.extend(recorder.close())
     failed = [r.error for r in results if r.error]
     if failed:
@@ -389,12 +545,17 @@ def record_sim(
     tick_s = np.concatenate(ticks)
     stats = recorder.stats
     add_s = np.asarray(stats.add_seconds) if stats.add_seconds else np.zeros(1)
+    wins = sum(o["success"] for o in outcomes)
     return {
         "path": str(Path(out_dir)),
+        "operator": who,
         "episodes": len(committed),
         "demos": [r.number for r in committed],
         "frames": sum(r.frames for r in committed),
-        "successes": sum(bool(r.success) for r in committed),
+        "successes": wins,
+        "success_rate": wilson(wins, len(outcomes)).to_dict(),
+        "failures": dict(Counter(o["failure"] for o in outcomes if not o["success"])),
+        "outcomes": outcomes,
         "dropped_frames": stats.frames_dropped,
         "sim_seconds": sim_seconds,
         "wall_seconds": time.perf_counter() - started,
@@ -430,19 +591,28 @@ def record_hardware(
     max_ticks: int | None = None,
     cameras: Mapping[str, str] = SIM_CAMERAS,
     accept_slow_usb: bool = False,
+    task: str | None = None,
+    seed: int = 0,
 ) -> list[Any]:
     """Record a person teleoperating the simulated robot through the real leader and IMU.
 
     Episodes are under signal control (SIGUSR1 start/stop, SIGUSR2 discard, Ctrl-C ends; see
-    `run_with_signals`). The recorder drops frames rather than ever stalling the real-time
-    loop; the count is stored with each episode.
+    `run_with_signals`). With `task` its objects are in the scene, redrawn for each episode
+    (seed `seed`, episode k), and each episode carries the task's success and failure cause
+    when it is stopped. The frames hold the keys a simulated recording holds. The recorder
+    drops frames rather than ever stalling the real-time loop; the count is stored with each
+    episode.
     """
     from acef.teleop.session import open_hardware_session
 
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
     layout = TableLayout()
-    xml = portable_scene_xml(spec, build_scene(spec, layout))
+    scene = build_scene(spec, layout)
+    task_obj = make_task(task) if task is not None else None
+    if task_obj is not None:
+        task_obj.build(scene, np.random.default_rng(seed))
+    xml = portable_scene_xml(spec, scene)
     follower = SimFollower(spec, layout, scene=mujoco.MjSpec.from_string(xml),
                            substeps=substeps_for(loop_hz, layout.timestep))
     with contextlib.ExitStack() as stack:
@@ -452,12 +622,13 @@ def record_hardware(
         )
         loop = hardware.loop
         loop.imu = LatchedImu(loop.imu)
-        features = frame_features(spec.dof, state_size(follower.model), tuple(cameras),
-                                  image_size, joint_names=spec.arm_joints)
-        env_args = sim_env_args(spec, "teleop", rate_hz, image_size, cameras, loop.dt)
+        features = sim_features(follower, cameras, image_size)
+        env_args = sim_env_args(spec, task or "teleop", rate_hz, image_size, cameras, loop.dt)
         recorder = Recorder(out_dir, xml, features, env_args, cameras=cameras, on_full="drop")
-        session = RecordingSession(loop, SimFrames(follower, loop.imu), recorder, rate_hz)
-        attrs = {"robot": spec.name, "task": "teleop", "feedback": feedback,
-                 "velocity_term": velocity_term, "leader": leader_port}
+        judge = TaskJudge(task_obj, follower, seed) if task_obj is not None else None
+        frames = SimFrames(follower, loop.imu, loop.spring)
+        session = RecordingSession(loop, frames, recorder, rate_hz, judge=judge)
+        attrs = {"robot": spec.name, "task": task or "teleop", "feedback": feedback,
+                 "velocity_term": velocity_term, "leader": leader_port, "operator": "person"}
         hardware.arm()  # last: the recorder's set-up above outlasts the bus watchdog
         return run_with_signals(session, lambda k: {**attrs, "seed": k}, on_event, max_ticks)

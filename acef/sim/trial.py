@@ -3,6 +3,7 @@ time runs out, then grade it."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from acef.sim.builder import SimTeleop
@@ -11,14 +12,19 @@ SETTLE_S = 0.5  # after the operator stops, the scene settles before it is grade
 
 
 def run_trial(system: SimTeleop, max_seconds: float, stop_on_success: bool = True,
-              check_period: float = 0.05) -> dict[str, Any]:
+              check_period: float = 0.05, tick: Callable[[], Any] | None = None
+              ) -> dict[str, Any]:
     """Tick until success (if `stop_on_success`), the operator is done, or `max_seconds`.
+
+    `tick` advances the system by one loop tick (default `system.loop.tick`; a recording
+    session passes its own, which records as it ticks).
 
     Returns the task's metrics plus `success`, `time_s` (simulated), `timed_out`, the
     operator's senses, whether feedback was on, the operator's notes (what it believed) and
     the loop's telemetry under "loop" (deadline misses, IK ticks without a solution).
     """
     loop, task, follower = system.loop, system.task, system.follower
+    step = tick or loop.tick
     if task is None:
         raise ValueError("run_trial needs a system built with a task")
     model, data = follower.model, follower.data
@@ -28,7 +34,7 @@ def run_trial(system: SimTeleop, max_seconds: float, stop_on_success: bool = Tru
     ticks = 0
     limit = round(max_seconds / loop.dt)
     while ticks < limit:
-        loop.tick()
+        step()
         task.step_metrics(model, data)
         ticks += 1
         if ticks % every:
@@ -38,7 +44,7 @@ def run_trial(system: SimTeleop, max_seconds: float, stop_on_success: bool = Tru
             break
         if system.operator.done:
             for _ in range(settle):
-                loop.tick()
+                step()
                 task.step_metrics(model, data)
             break
     task.finish(model, data)

@@ -1,0 +1,33 @@
+"""Shared fixtures: one small dataset recorded as a user records it, `acef record`."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+RECORDED_EPISODES = 2
+RECORDED_SEED = 0
+RECORDED_IMAGE = 32
+
+
+def acef_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """`acef ARGS` in a fresh interpreter (off-screen GL chosen before mujoco loads)."""
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL") or "egl"}
+    return subprocess.run([sys.executable, "-m", "acef.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, env=env, check=False)
+
+
+@pytest.fixture(scope="session")
+def lift_recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """Two Lift episodes by the default (task-solving) operator on a Panda, 32×32 cameras;
+    (dataset folder, what `acef record` printed)."""
+    out = tmp_path_factory.mktemp("lift") / "data"
+    run = acef_cli("record", "--task", "lift", "--robot", "panda", "--episodes",
+                   str(RECORDED_EPISODES), "--seed", str(RECORDED_SEED), "--image-size",
+                   str(RECORDED_IMAGE), "--out", str(out))
+    assert run.returncode == 0, run.stderr[-3000:]
+    return out, run.stdout
