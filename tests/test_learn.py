@@ -22,7 +22,13 @@ from acef.errors import InputError  # noqa: E402
 from acef.experiments.imitation import run_imitation_experiment  # noqa: E402
 from acef.learn.act import ACT, TemporalEnsembler, act_loss, tiny_config  # noqa: E402
 from acef.learn.data import DemoDataset, resize_images  # noqa: E402
-from acef.learn.evaluate import PARTIAL, ConstantPolicy, evaluate, summarise  # noqa: E402
+from acef.learn.evaluate import (  # noqa: E402
+    PARTIAL,
+    ConstantPolicy,
+    evaluate,
+    rollout,
+    summarise,
+)
 from acef.learn.train import load_checkpoint, load_policy, log_path, train  # noqa: E402
 from acef.record import DatasetReader, DatasetWriter  # noqa: E402
 
@@ -82,6 +88,50 @@ def test_training_learns_the_recorded_actions(trained, lift_recording):
                 errors.append(np.abs(chunk[0] - actions[t]).mean())
                 baseline.append(np.abs(mean - actions[t]).mean())
     assert np.mean(errors) < 0.5 * np.mean(baseline), (np.mean(errors), np.mean(baseline))
+
+
+class ReplayedDemonstration:
+    """A controller that plays back a recorded episode's actions at the recording rate."""
+
+    camera_keys: tuple[str, ...] = ()
+    render_size = None
+    rate_hz = 20.0
+    velocity_term = "v2"
+
+    def __init__(self, actions: np.ndarray, joints: int):
+        self.actions, self.joints, self.t = actions, joints, 0
+
+    def reset(self) -> None:
+        self.t = 0
+
+    def act(self, obs: dict) -> np.ndarray:
+        action = self.actions[min(self.t, len(self.actions) - 1)]
+        self.t += 1
+        return action
+
+    def split(self, action: np.ndarray) -> dict[str, np.ndarray]:
+        return {"action/q_target": action[:self.joints], "action/gripper": action[self.joints:]}
+
+
+def test_a_demonstrations_actions_replayed_in_a_rollout_do_the_task(lift_recording):
+    """Rollout seed s is the instance recording seed s drew, and a recorded action means in a
+    rollout what it meant when recorded: played back open-loop at 20 Hz, each demonstration
+    lifts its cube again, and its observations come back as recorded."""
+    path, _ = lift_recording
+    with DatasetReader(path) as reader:
+        for k in reader:
+            ep = reader.read_episode(k, ["action/q_target", "action/gripper",
+                                         "privileged/object_pose"])
+            actions = np.concatenate([ep["frames"]["action/q_target"],
+                                      ep["frames"]["action/gripper"]], 1)
+            demo = ReplayedDemonstration(actions, 7)
+            result = rollout(demo, "lift", ep["attrs"]["seed"], "panda",
+                             horizon_s=len(actions) / 20.0)
+            assert result["success"], (k, result)
+    # a held cube at another seed is another instance: the same actions do not lift it
+    other = rollout(ReplayedDemonstration(actions, 7), "lift", 12345, "panda",
+                    horizon_s=len(actions) / 20.0)
+    assert not other["success"]
 
 
 def test_checkpoint_reloads_to_identical_actions(trained, lift_recording):

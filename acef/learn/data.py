@@ -107,8 +107,9 @@ class DemoDataset(Dataset):
             chosen = [k for k in reader if not successful_only or attrs[k].get("success", True)]
             if not chosen:
                 raise InputError(f"{path}: none of its {len(reader)} episodes succeeded, "
-                                 "nothing to learn from (`acef dataset info` says why they "
-                                 "failed; `acef record --successes N` records until N succeed)")
+                                 f"nothing to learn from (`acef dataset info {path}` says why "
+                                 "they failed; acef record --successes N records until N "
+                                 "succeed)")
             self.episode_attrs = [attrs[k] for k in chosen]
             episodes = []
             for k in chosen:

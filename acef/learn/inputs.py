@@ -30,8 +30,8 @@ def check_keys(features: Mapping[str, Any], keys: tuple[str, ...],
             group = next((g for g, ks in POLICY_INPUTS.items() if key in ks), None)
             fix = WITHOUT.get(group) if group else None
             hint = (f"train without it ({fix})" if fix else
-                    "record the dataset again with `acef record`" if group else
-                    "pick inputs the dataset has (`acef dataset info` lists them)")
+                    "record the dataset again with acef record" if group else
+                    f"pick inputs the dataset has (`acef dataset info {where}` lists them)")
             raise InputError(f"{where} has no '{key}', which the "
                              f"{group or 'chosen'} input needs; {hint}")
 

@@ -373,8 +373,8 @@ def episode_system(
 ) -> EpisodeSystem:
     """Build episode `seed`'s system, deterministically (the same seed gives the same run).
 
-    A task operator runs until the task succeeds, it stops, or `max_seconds` (default
-    `MAX_SECONDS`); the scripted plan lasts its plan, cut at `max_seconds` if shorter.
+    A task operator runs until it is done or `max_seconds` (default `MAX_SECONDS`); the
+    scripted plan lasts its plan, cut at `max_seconds` if shorter.
 
     The follower simulates the model compiled from `portable_scene_xml`, the text that is
     stored, so replays from the dataset are exact.
@@ -425,8 +425,9 @@ def run_episode(ep: EpisodeSystem, session: RecordingSession) -> dict[str, Any]:
         metrics = ep.task.metrics()
         success = bool(ep.task.success(model, data))
         ending, timed_out = "plan ended", False
-    else:
-        metrics = run_trial(ep.system, ep.duration, tick=tick)
+    else:  # to the operator's own end, as a person stops when done: a demonstration that
+        # ended at the first instant of success would teach a policy to stop at the threshold
+        metrics = run_trial(ep.system, ep.duration, stop_on_success=False, tick=tick)
         success, timed_out = bool(metrics["success"]), bool(metrics["timed_out"])
         ending = "timed out" if timed_out else "operator stopped"
     cause = failure_cause(success, progress, metrics, ending)
@@ -488,8 +489,9 @@ def record_sim(
 
     `operator`: "force" (the task's simulated operator, with touch and sight; the default for
     a task that has one), "vision" (sight only) or "script" (the seeded demo plan, or the
-    task's `operator_plan`; the default for free space). A task operator's episode ends at
-    the task's success, when it stops, or at `max_seconds` (default 40 s simulated).
+    task's `operator_plan`; the default for free space). A task operator's episode ends when
+    the operator is done (and the scene has settled) or at `max_seconds` (default 40 s
+    simulated), and succeeds if the task is achieved then.
     Episode k runs seed `seed + k` (the task's instance, the operator's person and noise).
     Every attempt is committed, with robot, task, seed, feedback, velocity_term, operator,
     success and the failure cause (`acef.sim.outcome`); training keeps the successful ones.
