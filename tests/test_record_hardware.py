@@ -28,6 +28,7 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
     )
     path = calibration.save(tmp_path / "leader.json")
     events: list[tuple[str, object]] = []
+    timers: list[threading.Timer] = []
     pid = os.getpid()
 
     def on_event(name: str, value: object) -> None:
@@ -38,19 +39,25 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
         for delay, sig in [(0.3, signal.SIGUSR1), (1.3, signal.SIGUSR1), (1.6, signal.SIGUSR1),
                            (2.0, signal.SIGUSR2), (2.3, signal.SIGUSR1), (3.3, signal.SIGUSR1),
                            (3.8, signal.SIGINT)]:
-            threading.Timer(delay, os.kill, (pid, sig)).start()
+            timers.append(threading.Timer(delay, os.kill, (pid, sig)))
+            timers[-1].start()
 
     with DynamixelEmulator((1, 2, 3), plant) as emulator:
         port = emulator.port
-        record_hardware(
-            "panda", emulator.port, tmp_path / "data", calibration=str(path),
-            image_size=(64, 64), loop_hz=500.0, on_event=on_event, max_ticks=20_000,
-            task="lift", seed=5,
-        )
+        try:
+            record_hardware(
+                "panda", emulator.port, tmp_path / "data", calibration=str(path),
+                image_size=(64, 64), loop_hz=500.0, on_event=on_event, max_ticks=20_000,
+                view="none", task="lift", seed=5,
+            )
+        finally:  # a session that stopped early must not leave signals for the test runner
+            for timer in timers:
+                timer.cancel()
         torque = [emulator.register(i, "torque_enable") for i in (1, 2, 3)]
     names = [name for name, _ in events]
     assert names[:1] == ["ready"]
-    assert names.count("begin") == 3 and names.count("end") == 2 and names.count("discard") == 1
+    assert names.count("begin") == 3 and names.count("discard") == 1
+    assert names.count("failure") == 2  # stopped by the person, failed by the task (below)
     info = dataset_info(tmp_path / "data")
     assert info["episodes"] == 2
     episode = read_episode(tmp_path / "data", 0, keys=["robot/qpos", "camera/agentview"])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from acef.cli.options import add_json, print_json
+from acef.cli.options import add_hand, add_json, print_json
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -30,6 +30,9 @@ def register(verbs: argparse._SubParsersAction) -> None:
     bench.add_argument("--max-steps", type=int, default=30000, help="learn: give up here")
     bench.add_argument("--out", default="runs/bench_learn",
                        help="learn: work folder (its demonstrations are reused)")
+    add_hand(bench)
+    bench.add_argument("--rounds", type=int, default=1,
+                       help="view: how many times each condition runs (interleaved)")
     add_json(bench)
     bench.set_defaults(run=lambda args: BENCHES[args.what][1](args))
 
@@ -66,7 +69,7 @@ def _bus(args: argparse.Namespace) -> int:
 def _tick(args: argparse.Namespace) -> int:
     from acef.sim.demo import format_summary, run_demo
 
-    summary = run_demo(args.robot or "panda", args.seconds)
+    summary = run_demo(args.robot or "panda", args.seconds, hand_input=args.hand)
     if args.json:
         print_json({"robot": summary["robot"], "stages": summary["stages"],
                     "loop": summary["loop"], "realtime_factor": summary["realtime_factor"]})
@@ -100,10 +103,19 @@ def _learn(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    from acef.view.bench import bench_view, format_rows
+
+    rows = bench_view(args.seconds, args.robot or "panda", args.rounds)
+    print_json(rows) if args.json else print(format_rows(rows))
+    return 0
+
+
 BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "ik": ("augmented IK vs plain mink", _ik),
     "bus": ("Dynamixel loop rate through the emulator", _bus),
     "tick": ("the teleop loop's stages on the demo", _tick),
     "learn": ("ACT training throughput and time to the target Lift success from pixels",
               _learn),
+    "view": ("missed deadlines without and with the live view (and a browser)", _view),
 }

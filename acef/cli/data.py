@@ -8,11 +8,15 @@ import sys
 
 from acef.cli.options import (
     add_feedback,
+    add_hand,
     add_imu_kind,
+    add_input,
     add_json,
     add_robot,
     add_slow_usb,
+    add_view,
     print_json,
+    task_options,
 )
 
 
@@ -36,6 +40,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
                              "demo motion (default without a task)")
     record.add_argument("--out", required=True, help="dataset folder")
     add_feedback(record)
+    add_hand(record)
     record.add_argument("--rate", type=float, default=20.0, help="recording rate (Hz)")
     record.add_argument("--image-size", type=int, default=128, help="camera images (px)")
     record.add_argument("--seed", type=int, default=0)
@@ -49,6 +54,11 @@ def register(verbs: argparse._SubParsersAction) -> None:
     add_imu_kind(record)
     record.add_argument("--calibration", help="with --leader: the leader calibration file")
     add_slow_usb(record)
+    record.add_argument("--trigger-id", type=int,
+                        help="with --leader: the gripper trigger's Dynamixel ID (a double "
+                             "squeeze starts / saves an episode)")
+    add_input(record)
+    add_view(record)
     record.set_defaults(run=_record)
 
     replay = verbs.add_parser("replay", help="restore a recorded episode's states, re-render")
@@ -85,6 +95,18 @@ def _record(args: argparse.Namespace) -> int:
 
     feedback = args.feedback == "on"
     size = (args.image_size, args.image_size)
+    view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
+    if args.input != "leader":
+        from acef.record.person import record_person
+
+        results = record_person(
+            args.robot, args.input, args.out, args.task, task_options(args), feedback=feedback,
+            velocity_term=args.velocity_term, rate_hz=args.rate, image_size=size,
+            seed=args.seed, **view)
+        saved = [r for r in results if r.number is not None]
+        print(f"committed {len(saved)} episodes to {args.out} "
+              f"({sum(bool(r.success) for r in saved)} successes)")
+        return 0
     if args.leader:
         pid = os.getpid()
 
@@ -99,16 +121,23 @@ def _record(args: argparse.Namespace) -> int:
             args.robot, args.leader, args.out, args.imu, args.imu_kind, args.calibration,
             feedback=feedback, velocity_term=args.velocity_term, rate_hz=args.rate,
             image_size=size, on_event=on_event, accept_slow_usb=args.accept_slow_usb,
-            task=args.task, seed=args.seed,
+            task=args.task, seed=args.seed, trigger_id=args.trigger_id, **view,
         )
         committed = [r for r in results if r.number is not None]
         print(f"committed {len(committed)} episodes to {args.out} "
               f"({sum(bool(r.success) for r in committed)} successful)")
         return 0
+    if args.view not in ("auto", "none"):
+        from acef.errors import InputError
+
+        raise InputError("--view shows a person's session (--input keyboard|spacemouse or "
+                         "--leader PORT); to watch the simulated operator, use "
+                         "'acef demo --view web'")
     summary = record_sim(
         args.robot, args.task, args.episodes, args.out, feedback=feedback,
         velocity_term=args.velocity_term, rate_hz=args.rate, image_size=size, seed=args.seed,
         max_seconds=args.max_seconds, operator=args.operator, successes=args.successes,
+        hand_input=args.hand,
     )
     rate = summary["success_rate"]
     print(f"{summary['successes']} of {len(summary['outcomes'])} episodes succeeded "

@@ -9,14 +9,15 @@ Written directly with pyarrow and PyAV (the `lerobot` package is not a dependenc
 What goes where: LeRobot's ACT reads only `observation.state`, `observation.
 environment_state` and images (`observation.images.*`), so a column named `observation.force`
 is silently ignored by it. `observation.state` is acef's qpos input (arm joints and, when
-recorded, the gripper's opening); `observation.environment_state` holds the force channels a
-policy can have (`force/tracking_error`, `force/tracking_factor`: see
-`acef.record.observation`), or, for datasets recorded before those existed, the loop's Δee,
-factor and leader torque; its `names` say which entry is which. Each source is also kept as
-its own `observation.force.*` column. `action` is joint targets + gripper. Everything else
-recorded becomes `observation.<group>.<name>` (not read by ACT, kept for analysis:
-`observation.privileged.object_pose` among them); `sim/state` stays float64 so replays from
-the export stay exact.
+recorded, the gripper's opening; a dexterous hand's joint angles too);
+`observation.environment_state` holds the force channels a policy can have
+(`force/tracking_error`, `force/tracking_factor`: see `acef.record.observation`; a hand's
+per-finger contact forces too), or, for datasets recorded before those existed, the loop's
+Δee, factor and leader torque; its `names` say which entry is which. Each source is also kept
+as its own `observation.force.*` column. `action` is joint targets + gripper (+ a dexterous
+hand's joint targets). Everything else recorded becomes `observation.<group>.<name>` (not
+read by ACT, kept for analysis: `observation.privileged.object_pose` among them);
+`sim/state` stays float64 so replays from the export stay exact.
 
 Training on an export with LeRobot's own trainer (which is not installed here: see the
 README) reads `--dataset.root=OUT`; `lerobot-train --policy.type=act` then takes both cameras,
@@ -47,9 +48,9 @@ DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
 TASKS_PATH = "meta/tasks.parquet"
-ENV_STATE_KEYS = ("force/tracking_error", "force/tracking_factor")
-LEGACY_ENV_STATE_KEYS = ("force/delta_ee", "force/factor", "force/leader_torque")
-STATE_KEYS = ("robot/qpos", "robot/gripper")
+ENV_STATE_KEYS = ("force/tracking_error", "force/tracking_factor", "force/fingers")
+LEGACY_ENV_STATE_KEYS = ("force/delta_ee", "force/factor", "force/leader_torque", "force/fingers")
+STATE_KEYS = ("robot/qpos", "robot/gripper", "robot/hand_qpos")
 DEFAULT_FEATURES = {
     "timestamp": {"dtype": "float32", "shape": [1], "names": None},
     "frame_index": {"dtype": "int64", "shape": [1], "names": None},
@@ -100,7 +101,7 @@ def plan_columns(features: Features, env_state_keys: Sequence[str] | None = None
     `env_state_keys` (default: `ENV_STATE_KEYS` when the schema has them, else the legacy
     ones) are concatenated into `observation.environment_state`."""
     if env_state_keys is None:
-        env_state_keys = (ENV_STATE_KEYS if all(k in features for k in ENV_STATE_KEYS)
+        env_state_keys = (ENV_STATE_KEYS if "force/tracking_error" in features
                           else LEGACY_ENV_STATE_KEYS)
     cols: list[_Column] = []
     used: set[str] = set()

@@ -63,14 +63,20 @@ def frame_features(
     joint_names: Sequence[str] | None = None,
     gripper: int = 0,
     objects: Sequence[str] = (),
+    hand_joints: Sequence[str] = (),
+    fingers: Sequence[str] = (),
 ) -> Features:
     """The features of one teleop frame for a `dof`-joint follower.
 
     `gripper` is the number of gripper actuators (`robot/gripper`: their lengths, the fingers'
     opening); `objects` names the task's free objects (`privileged/object_pose`: x, y, z and
-    yaw of each, world frame). `state_size` is `mj_stateSize(model, mjSTATE_INTEGRATION)` of
-    the scene being recorded (see `acef.record.replay.state_size`); pass 0 to record without
-    simulator state (real robot). `image_size` is (height, width).
+    yaw of each, world frame). A dexterous hand adds its joint angles (`robot/hand_qpos`), its
+    joint targets (`action/hand`), both named per joint, and the contact force on each finger
+    (`force/fingers`, N, named per finger).
+
+    `state_size` is `mj_stateSize(model, mjSTATE_INTEGRATION)` of the scene being recorded
+    (see `acef.record.replay.state_size`); pass 0 to record without simulator state (real
+    robot). `image_size` is (height, width).
     """
     if dof <= 0:
         raise ValueError(f"dof must be positive, got {dof}")
@@ -100,6 +106,10 @@ def frame_features(
     }
     if objects:
         features[OBJECT_POSE] = _vec([f"{name}_{axis}" for name in objects for axis in POSE_AXES])
+    if hand_joints:
+        features["robot/hand_qpos"] = _vec(hand_joints)
+        features["action/hand"] = _vec(hand_joints)
+        features["force/fingers"] = _vec(fingers)
     if state_size > 0:
         features[STATE_KEY] = {
             "dtype": "float64",

@@ -22,7 +22,7 @@ import signal
 import sys
 import time
 from collections import Counter, deque
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -49,6 +49,7 @@ from acef.sim.builder import (
     TaskOperator,
     build_sim_teleop,
 )
+from acef.sim.contact import FingerForces
 from acef.sim.demo import NOMINAL_SECONDS, demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.sim.outcome import Progress, failure_cause
@@ -56,6 +57,7 @@ from acef.sim.tasks import TaskBase, make_task
 from acef.sim.trial import run_trial
 from acef.teleop.interfaces import OrientationSource
 from acef.teleop.loop import TeleopLoop, Tick
+from acef.view.web import LOOPBACK
 
 # A task from the task suite may carry a plan for the scripted operator under this name:
 # `operator_plan(home, table, rng) -> RobotWaypoints` (robot frame, as `demo_plan`'s plan).
@@ -81,14 +83,22 @@ class LatchedImu:
         return self.last
 
 
+def hand_features(spec: RobotSpec) -> dict[str, tuple[str, ...]]:
+    """`frame_features`' hand arguments for `spec` (none without a dexterous hand)."""
+    if spec.hand is None:
+        return {}
+    return {"hand_joints": spec.hand.joints, "fingers": tuple(spec.hand.fingers)}
+
+
 def sim_features(follower: SimFollower, cameras: Mapping[str, str],
                  image_size: tuple[int, int]) -> Features:
-    """The schema of `SimFrames` for this follower's scene (its gripper and objects)."""
+    """The schema of `SimFrames` for this follower's scene (its gripper, hand and objects)."""
     observer = Observer(follower)
     spec = follower.spec
     return frame_features(len(spec.arm_joints), state_size(follower.model), tuple(cameras),
                           image_size, joint_names=spec.arm_joints,
-                          gripper=observer.gripper_size, objects=observer.object_names)
+                          gripper=observer.gripper_size, objects=observer.object_names,
+                          **hand_features(spec))
 
 
 class SimFrames:
@@ -101,14 +111,17 @@ class SimFrames:
     from.)
     """
 
-    def __init__(self, follower: SimFollower, imu: LatchedImu, spring: VirtualSpring,
-                 with_state: bool = True):
+    def __init__(self, follower: SimFollower, imu: LatchedImu,
+                 spring: VirtualSpring | None = None, with_state: bool = True):
         self.follower = follower
         self.imu = imu
         self.spring = spring
         self.with_state = with_state
         self.observer = Observer(follower)
         self._last_target: np.ndarray | None = None
+        self._feedback = spring.config if spring is not None else FeedbackConfig()
+        hand = follower.spec.hand
+        self.fingers = FingerForces(follower.model, hand) if hand is not None else None
 
     def reset(self) -> None:
         """A new episode: its first tracking cue is that of holding still (zero)."""
@@ -121,8 +134,10 @@ class SimFrames:
         # the cue of the previous frame's command, as a policy at this rate holds its last
         # action: this frame's own target (the action to be learnt) must not leak into it
         held = frame["robot/qpos"] if self._last_target is None else self._last_target
-        frame.update(self.observer.tracking_cue(held, self.spring.held_speed,
-                                                self.spring.config))
+        # the factor's speed as the loop's spring holds it (a loop without one: the TCP's)
+        speed = (self.spring.held_speed if self.spring is not None
+                 else float(np.linalg.norm(self.follower.tcp_velocity())))
+        frame.update(self.observer.tracking_cue(held, speed, self._feedback))
         self._last_target = q_target
         frame.update({
             "action/q_target": q_target,
@@ -137,6 +152,13 @@ class SimFrames:
             "imu/quat": np.array(self.imu.last, dtype=float),
             "time": np.array([tick.time]),
         })
+        f = self.follower
+        if self.fingers is not None:
+            assert f.hand_map is not None
+            frame["robot/hand_qpos"] = f.hand_q
+            frame["action/hand"] = (np.array(tick.hand, dtype=float) if tick.hand is not None
+                                    else f.hand_map.closure(tick.gripper))
+            frame["force/fingers"] = self.fingers.read(f.data)
         if self.with_state:
             frame[STATE_KEY] = capture_state(self.follower.model, self.follower.data)
         return frame
@@ -265,46 +287,64 @@ def run_with_signals(
     episode_attrs: Callable[[int], Mapping[str, Any]],
     on_event: Callable[[str, Any], None] | None = None,
     max_ticks: int | None = None,
+    controls: Sequence[Any] = (),
+    on_tick: Callable[[Tick], None] | None = None,
+    before_begin: Callable[[], None] | None = None,
 ) -> list[Any]:
-    """Tick until SIGINT/SIGTERM (or `max_ticks`), with episodes under signal control.
+    """Tick until SIGINT/SIGTERM, a "stop" request (or `max_ticks`), with episodes under the
+    control of signals and of `controls` (each with `pop() -> list[str]` of
+    `acef.inputs.events` names: a keyboard, a SpaceMouse, the leader's trigger).
 
-    `episode_attrs(k)` gives the attributes of the k-th episode started. With a `judge` on
-    the session an episode's success and failure cause are the task's when it is stopped, and
-    the task's objects are redrawn after each episode. `on_event(name, x)` is told "ready"
-    (None) once the handlers are installed (a signal sent earlier kills the process:
-    SIGUSR1's default action), then "begin" (k), "end" (k), "discard" (k) and "committed"
-    (`EpisodeResult`) as they happen. Returns every `EpisodeResult` (the recorder is closed
-    on the way out).
+    `episode_attrs(k)` gives the attributes of the k-th episode started; `before_begin()`
+    (optional) runs before each start, e.g. to put the scene back. With a `judge` on the
+    session the task's objects are redrawn before each start, and an episode stopped by
+    "toggle" takes the task's success and failure cause; a person's own verdict ("success",
+    "failure") is kept as given, with the task's cause when the task failed too.
+    `on_event(name, x)` is told "ready" (None) once the handlers are installed (a signal sent
+    earlier kills the process: SIGUSR1's default action), then "begin" (k), "end" (k, saved a
+    success), "failure" (k, saved a failure), "discard" (k) and "committed" (`EpisodeResult`)
+    as they happen. `on_tick` sees every tick (a live view). Returns every `EpisodeResult`
+    (the recorder is closed on the way out).
     """
     notify = on_event or (lambda name, value: None)
     judge = session.judge
     results, started, ticks = [], 0, 0
-    if judge is not None:
-        judge.reset(0)
     try:
         with EpisodeSignals() as signals:
             notify("ready", None)  # the handlers are in place: signals may be sent
             while max_ticks is None or ticks < max_ticks:
-                events = signals.pop()
+                events = signals.pop() + [e for source in controls for e in source.pop()]
                 if "stop" in events:
                     break
                 for event in events:
-                    if event == "toggle" and not session.recording:
+                    if event in ("toggle", "start") and not session.recording:
+                        if before_begin is not None:
+                            before_begin()
+                        if judge is not None:
+                            judge.reset(started)
                         session.begin_episode(episode_attrs(started))
                         if judge is not None:
                             judge.begin()
                         notify("begin", started)
                         started += 1
-                    elif event == "toggle":
-                        success, extra = judge.outcome() if judge is not None else (True, {})
+                    elif event in ("toggle", "success", "failure") and session.recording:
+                        success = event != "failure"
+                        extra = {} if success else {"failure": "operator said failure"}
+                        if judge is not None:
+                            verdict, extra = judge.outcome()
+                            success = verdict if event == "toggle" else success
+                            if not success and not extra["failure"]:
+                                extra["failure"] = "operator said failure"
+                            if success:
+                                extra["failure"] = ""
                         session.end_episode(success, extra)
-                        notify("end", started - 1)
+                        notify("end" if success else "failure", started - 1)
                     elif event == "discard" and session.recording:
                         session.discard_episode()
                         notify("discard", started - 1)
-                    if judge is not None and not session.recording:
-                        judge.reset(started)  # a fresh scene before the next start
-                session.tick()
+                tick = session.tick()
+                if on_tick is not None:
+                    on_tick(tick)
                 ticks += 1
                 if ticks % 100 == 0:
                     for result in session.recorder.poll():
@@ -316,6 +356,24 @@ def run_with_signals(
             results.append(result)
             notify("committed", result)
     return results
+
+
+def _viewed(on_event: Callable[[str, Any], None] | None, live: Any
+            ) -> Callable[[str, Any], None] | None:
+    """`on_event`, keeping the view's recording state and episode count up to date."""
+    if live is None:
+        return on_event
+    saved = [0]
+
+    def notify(name: str, value: Any) -> None:
+        if name in ("begin", "end", "failure", "discard"):
+            saved[0] += name in ("end", "failure")
+            live.recording, live.episodes = name == "begin", saved[0]
+            live.set_status(message=f"episode {value}: {name}")
+        if on_event is not None:
+            on_event(name, value)
+
+    return notify
 
 
 def varied_plan(rng: np.random.Generator) -> Plan:
@@ -370,6 +428,7 @@ def episode_system(
     task: str | None = None,
     max_seconds: float | None = None,
     operator: str | None = None,
+    hand_input: str = "trigger",
 ) -> EpisodeSystem:
     """Build episode `seed`'s system, deterministically (the same seed gives the same run).
 
@@ -387,13 +446,13 @@ def episode_system(
         plan = varied_plan(rng) if task_plan is None else (
             lambda home, table: task_plan(home, table, rng))
         system = build_sim_teleop(spec, ScriptedPlan(plan), task_obj, feedback=feedback,
-                                  seed=seed, portable=True)
+                                  seed=seed, portable=True, hand_input=hand_input)
         duration = float(system.duration or 0.0)
         if max_seconds is not None:
             duration = min(duration, max_seconds)
     else:
         system = build_sim_teleop(spec, TaskOperator(who), task_obj, feedback=feedback,
-                                  seed=seed, portable=True)
+                                  seed=seed, portable=True, hand_input=hand_input)
         duration = MAX_SECONDS if max_seconds is None else max_seconds
     system.loop.imu = LatchedImu(system.loop.imu)
     assert system.model_xml is not None
@@ -484,8 +543,11 @@ def record_sim(
     on_full: OnFull = "block",
     operator: str | None = None,
     successes: int | None = None,
+    hand_input: str = "trigger",
 ) -> dict[str, Any]:
     """Record `episodes` simulated teleoperation episodes into the dataset at `out_dir`.
+
+    `hand_input="glove"` drives a dexterous hand from the simulated person's glove.
 
     `operator`: "force" (the task's simulated operator, with touch and sight; the default for
     a task that has one), "vision" (sight only) or "script" (the seeded demo plan, or the
@@ -509,7 +571,7 @@ def record_sim(
     who = resolve_operator(task, operator)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
     started = time.perf_counter()
-    first = episode_system(spec, config, seed, task, max_seconds, who)
+    first = episode_system(spec, config, seed, task, max_seconds, who, hand_input)
     features = sim_features(first.system.follower, cameras, image_size)
     env_args = sim_env_args(spec, task, rate_hz, image_size, cameras, first.system.loop.dt)
     results, ticks, loops, outcomes, sim_seconds = [], [], [], [], 0.0
@@ -518,17 +580,18 @@ def record_sim(
                   on_full=on_full) as recorder:
         for k in range(episodes):
             ep = first if k == 0 else episode_system(spec, config, seed + k, task,
-                                                     max_seconds, who)
+                                                     max_seconds, who, hand_input)
             session = RecordingSession(
                 ep.system.loop, SimFrames(ep.system.follower, ep.system.loop.imu,
                                            ep.system.loop.spring), recorder, rate_hz)
             session.begin_episode({"robot": spec.name, "task": task or "demo",
                                    "seed": seed + k, "feedback": feedback,
-                                   "velocity_term": velocity_term, "operator": who},
-                                  ep.model_xml)
+                                   "velocity_term": velocity_term, "operator": who,
+                                   "hand_input": hand_input}, ep.model_xml)
             outcome = run_episode(ep, session)
             success = outcome.pop("success")
             session.end_episode(success, outcome)
+            ep.system.close()
             outcomes.append({"seed": seed + k, "success": success, **outcome})
             ticks.append(ep.system.loop.times.tick_times())
             loops.append(ep.system.loop.telemetry())
@@ -593,19 +656,28 @@ def record_hardware(
     max_ticks: int | None = None,
     cameras: Mapping[str, str] = SIM_CAMERAS,
     accept_slow_usb: bool = False,
+    trigger_id: int | None = None,
+    view: str = "auto",
+    view_host: str = LOOPBACK,
+    view_port: int = 0,
     task: str | None = None,
     seed: int = 0,
 ) -> list[Any]:
     """Record a person teleoperating the simulated robot through the real leader and IMU.
 
     Episodes are under signal control (SIGUSR1 start/stop, SIGUSR2 discard, Ctrl-C ends; see
-    `run_with_signals`). With `task` its objects are in the scene, redrawn for each episode
-    (seed `seed`, episode k), and each episode carries the task's success and failure cause
-    when it is stopped. The frames hold the keys a simulated recording holds. The recorder
+    `run_with_signals`), the episode keys when standard input is a terminal (Enter, y, n, x,
+    q: `acef.inputs.keyboard`) and, with `trigger_id`, a double squeeze of the trigger
+    (`acef.inputs.trigger`). With `task` its objects are in the scene, redrawn before each
+    episode (seed `seed`, episode k), and each episode carries the task's success and failure
+    cause (`TaskJudge`). The frames hold the keys a simulated recording holds. The recorder
     drops frames rather than ever stalling the real-time loop; the count is stored with each
     episode.
     """
+    from acef.inputs.keyboard import EPISODE_HELP, EpisodeKeys
+    from acef.inputs.trigger import DoubleSqueeze
     from acef.teleop.session import open_hardware_session
+    from acef.view import Status, open_view
 
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
@@ -620,10 +692,19 @@ def record_hardware(
     with contextlib.ExitStack() as stack:
         hardware = open_hardware_session(
             stack, spec, follower, leader_port, imu_port, imu_kind, calibration, config,
-            accept_slow_usb=accept_slow_usb,
+            trigger_id=trigger_id, accept_slow_usb=accept_slow_usb,
         )
         loop = hardware.loop
         loop.imu = LatchedImu(loop.imu)
+        controls: list[Any] = []
+        if sys.stdin.isatty():
+            keys = EpisodeKeys()
+            stack.callback(keys.close)
+            controls.append(keys)
+        if trigger_id is not None:
+            squeeze = DoubleSqueeze(loop.gripper_input)
+            loop.gripper_input = squeeze
+            controls.append(squeeze)
         features = sim_features(follower, cameras, image_size)
         env_args = sim_env_args(spec, task or "teleop", rate_hz, image_size, cameras, loop.dt)
         recorder = Recorder(out_dir, xml, features, env_args, cameras=cameras, on_full="drop")
@@ -632,5 +713,14 @@ def record_hardware(
         session = RecordingSession(loop, frames, recorder, rate_hz, judge=judge)
         attrs = {"robot": spec.name, "task": task or "teleop", "feedback": feedback,
                  "velocity_term": velocity_term, "leader": leader_port, "operator": "person"}
+        live = open_view(view, loop, follower, person=True, host=view_host, port=view_port,
+                         status=Status(mode=f"acef record: {spec.name} on the leader arm",
+                                       controls=EPISODE_HELP + (
+                                           " · double squeeze: start / save" if trigger_id
+                                           is not None else "")))
+        if live is not None:
+            stack.callback(live.close)
         hardware.arm()  # last: the recorder's set-up above outlasts the bus watchdog
-        return run_with_signals(session, lambda k: {**attrs, "seed": k}, on_event, max_ticks)
+        return run_with_signals(session, lambda k: {**attrs, "seed": k},
+                                _viewed(on_event, live), max_ticks, controls,
+                                live and live.publish)
