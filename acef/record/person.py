@@ -19,14 +19,13 @@ import numpy as np
 
 from acef.feedback.spring import FeedbackConfig
 from acef.record.recorder import SIM_CAMERAS, Recorder
-from acef.record.replay import state_size
-from acef.record.schema import frame_features
 from acef.record.session import (
     LatchedImu,
     RecordingSession,
     SimFrames,
     run_with_signals,
     sim_env_args,
+    sim_features,
 )
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout, build_scene, portable_scene_xml
@@ -100,11 +99,11 @@ def record_person(
                               scene=mujoco.MjSpec.from_string(xml))
         loop, follower = sim.loop, sim.follower
         imu = LatchedImu(FixedOrientation())
-        features = frame_features(spec.dof, state_size(follower.model), tuple(cameras),
-                                  image_size, joint_names=spec.arm_joints)
+        features = sim_features(follower, cameras, image_size)
         env_args = sim_env_args(spec, task or "teleop", rate_hz, image_size, cameras, loop.dt)
         recorder = Recorder(out_dir, xml, features, env_args, cameras=cameras, on_full="drop")
-        session = RecordingSession(loop, SimFrames(follower, imu), recorder, rate_hz)
+        session = RecordingSession(loop, SimFrames(follower, imu, loop.spring), recorder,
+                                   rate_hz)
         live = open_view(view, loop, follower, person=True, host=view_host, port=view_port,
                          status=Status(mode=f"acef record: {spec.name} from the {kind} "
                                             "(no haptics)",
