@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from acef.cli.options import add_feedback, add_imu_kind, add_robot, add_slow_usb, feedback_config
+from acef.cli.options import (
+    add_feedback,
+    add_imu_kind,
+    add_input,
+    add_robot,
+    add_slow_usb,
+    add_view,
+    feedback_config,
+)
 
 LEADER_TYPES = {"acef": "acef", "joint-copy": "joint_copy"}  # CLI name → library device
 
@@ -27,19 +35,29 @@ def register(verbs: argparse._SubParsersAction) -> None:
     teleop.add_argument("--trigger-calibration",
                         help="trigger calibration file (default: next to the leader's, "
                              "<leader stem>.trigger.json)")
+    teleop.add_argument("--glove", type=int, metavar="UDP_PORT",
+                        help="a glove bridge streaming to this port on 127.0.0.1 drives the "
+                             "robot's dexterous hand (e.g. 14043)")
+    teleop.add_argument("--hand-calibration",
+                        help="glove calibration file (default: ~/.config/acef/…)")
     teleop.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     teleop.add_argument("--rate", type=float, default=HARDWARE_RATE_HZ,
                         help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
     add_feedback(teleop, default=None)  # on with ACE-F; a joint-copy leader has no cue
     add_slow_usb(teleop)
+    add_input(teleop)
+    add_view(teleop)
     teleop.set_defaults(run=_teleop)
 
 
 def _teleop(args: argparse.Namespace) -> int:
     import sys
 
+    from acef.cli.options import task_options
     from acef.errors import DeviceError, InputError, SafetyStop
+    from acef.robots.registry import get_spec
     from acef.sim.demo import loop_line
+    from acef.sim.person import run_input_teleop
     from acef.sim.session import run_teleop
 
     if args.leader == "sim" and args.trigger_id is not None:
@@ -47,13 +65,28 @@ def _teleop(args: argparse.Namespace) -> int:
     leader_type = LEADER_TYPES[args.leader_type]
     if args.feedback is None:
         args.feedback = "on" if leader_type == "acef" else "off"
+    if args.leader == "sim" and args.glove is not None:
+        raise InputError("--glove needs a real leader (--leader PORT); for the simulated glove "
+                         "profile run `acef demo --robot panda-inspire --hand glove`")
+    if args.input == "leader" and (args.task or args.task_option):
+        raise InputError("--task needs --input keyboard|spacemouse (the leader's session runs "
+                         "the free-space scene)")
+    if args.input != "leader" and leader_type != "acef":
+        raise InputError("--leader-type joint-copy is a leader; leave out --input")
+    view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
-        result = run_teleop(
-            args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
-            args.calibration, feedback_config(args), trigger_id=args.trigger_id,
-            trigger_calibration=args.trigger_calibration, accept_slow_usb=args.accept_slow_usb,
-            leader_type=leader_type,
-        )
+        if args.input != "leader":
+            result = run_input_teleop(
+                get_spec(args.robot), args.input, args.seconds, args.rate,
+                feedback_config(args), args.task, task_options(args), **view)
+        else:
+            result = run_teleop(
+                args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
+                args.calibration, feedback_config(args), trigger_id=args.trigger_id,
+                trigger_calibration=args.trigger_calibration,
+                accept_slow_usb=args.accept_slow_usb, glove_port=args.glove,
+                hand_calibration=args.hand_calibration, leader_type=leader_type, **view,
+            )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)
         return 2

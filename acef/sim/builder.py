@@ -8,7 +8,8 @@ all exercise the real data path without a person or a robot.
 The operator is either a `ScriptedPlan` (a fixed path in the robot frame, as in the demo and
 the ablation) or a `TaskOperator` (the task's strategy, with or without the sense of touch).
 Either way it reaches the follower only through the leader's handle, the IMU and the trigger,
-and sees the scene only through camera snapshots (`SceneCameras`), never the simulator.
+and sees the scene only through camera snapshots (`SceneCameras`), never the simulator;
+or, with `hand_input="glove"` on a robot with a dexterous hand, the glove (`acef.sim.glove`).
 
 `device` picks the leader: "acef" (the 3-DoF leader, IK, the force cue: `TeleopLoop`) or
 "joint_copy" (a GELLO-style scaled replica of the robot, passive, its joints copied to the
@@ -44,6 +45,7 @@ from acef.robots.spec import RobotSpec
 from acef.sim.cameras import SceneCameras
 from acef.sim.contact import ContactForce
 from acef.sim.follower import SimFollower
+from acef.sim.glove import SimGloveStream, sim_glove_hand
 from acef.sim.rig import JointCopyRig, SimLeaderRig, SimOperator
 from acef.sim.tasks import TaskBase, make_task
 from acef.teleop.joint_copy import JointCopyLoop
@@ -53,6 +55,7 @@ LEADER_REACH_FLOOR = 0.03  # the lowest comfortable tip height above the leader'
 TABLE_MARGIN = 0.08  # how far below the table top the operator must be able to press (m)
 SCALE = 1.5  # leader → robot workspace scale
 DEVICES = ("acef", "joint_copy")  # the leader: ACE-F's 3-DoF arm, or a joint-copy replica
+HAND_INPUTS = ("trigger", "glove")  # how the operator's hand drives the end effector
 
 RobotWaypoints = list[tuple[float, np.ndarray, str, float]]  # duration, TCP point, label, grip
 Plan = Callable[[np.ndarray, float], RobotWaypoints]  # (home TCP, table top) in the base frame
@@ -101,6 +104,18 @@ class SimTeleop:
     senses: str | None = None  # the task operator's senses; None for a scripted plan
     model_xml: str | None = None  # with `portable`: the text the follower's model came from
     device: str = "acef"
+    glove: SimGloveStream | None = None  # with hand_input="glove": the person's glove stream
+
+    def close(self) -> None:
+        """Stop the glove stream's reader and emulator (if any)."""
+        if self.glove is not None:
+            self.glove.close()
+
+    def __enter__(self) -> SimTeleop:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     @property
     def duration(self) -> float | None:
@@ -120,9 +135,13 @@ def build_sim_teleop(
     imu_noise_rad: float = 0.002,
     portable: bool = False,
     device: str = "acef",
+    hand_input: str = "trigger",
     **task_kwargs: object,
 ) -> SimTeleop:
     """A seeded simulation: the task draws its instance, the operator its person and noise.
+
+    `hand_input="glove"` drives a dexterous hand from the person's glove (close the returned
+    system, or use it as a context manager, to stop the glove's stream).
 
     With `portable` the follower simulates the model compiled from the scene's portable MJCF
     (`model_xml`), the text a dataset stores, so replays of a recording are exact. A
@@ -138,7 +157,15 @@ def build_sim_teleop(
     if device == "joint_copy" and feedback is not None and feedback.enabled:
         raise InputError("a joint-copy leader has no motors to render force feedback; "
                          "use feedback off with device joint_copy")
-    task_rng, person_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    if hand_input not in HAND_INPUTS:
+        raise InputError(f"unknown hand input '{hand_input}'; valid: {', '.join(HAND_INPUTS)}")
+    if hand_input == "glove" and spec.hand is None:
+        raise InputError(f"robot '{spec.name}' has no dexterous hand for the glove; use a robot "
+                         "with a [hand] in its spec, e.g. panda-inspire")
+    if hand_input == "glove" and device != "acef":
+        raise InputError("the glove drives a dexterous hand on ACE-F's leader; use device acef")
+    task_rng, person_rng, glove_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
     layout = task.layout if task is not None else None
     scene = build_scene(spec, layout)
     if task is not None:
@@ -151,8 +178,11 @@ def build_sim_teleop(
     if task is not None:
         task.reset(follower.model, follower.data, task_rng)
     config = feedback or FeedbackConfig(enabled=device == "acef")
-    parts = (_acef_leader if device == "acef" else _joint_copy_leader)(
-        spec, follower, scale, config)
+    if device == "acef":
+        parts = _acef_leader(spec, follower, scale, config,
+                             glove_rng if hand_input == "glove" else None)
+    else:
+        parts = _joint_copy_leader(spec, follower, scale, config)
     home_tcp = parts.home_tcp
     person: SimOperator
     if isinstance(operator, ScriptedPlan):
@@ -168,11 +198,11 @@ def build_sim_teleop(
         )
         imu_seed = int(person_rng.integers(1 << 30))
         cameras = SceneCameras(follower.model, follower.data, follower.base)
-    loop, rig = parts.wire(person, cameras, imu_seed, imu_noise_rad)
+    loop, rig, stream = parts.wire(person, cameras, imu_seed, imu_noise_rad)
     return SimTeleop(
         loop, rig, person, follower, parts.workspace, ContactForce(follower.model), home_tcp,
         config, task, operator.senses if isinstance(operator, TaskOperator) else None,
-        model_xml, device,
+        model_xml, device, stream,
     )
 
 
@@ -187,11 +217,13 @@ class _LeaderParts:
     reach: Callable[[np.ndarray], bool]
     clutch: Clutch | None
     wire: Callable[[SimOperator, SceneCameras | None, int, float],
-                   tuple[TeleopLoop | JointCopyLoop, SimLeaderRig | JointCopyRig]]
+                   tuple[TeleopLoop | JointCopyLoop, SimLeaderRig | JointCopyRig,
+                         SimGloveStream | None]]
 
 
 def _acef_leader(spec: RobotSpec, follower: SimFollower, scale: float,
-                 config: FeedbackConfig) -> _LeaderParts:
+                 config: FeedbackConfig, glove_rng: np.random.Generator | None) -> _LeaderParts:
+    """ACE-F's leader at its start pose; with `glove_rng`, the person's glove drives the hand."""
     ik = AugmentedIK(spec)
     home_tcp = ik.tcp_pose()[0]
     leader = SimulatedLeader(timestep=float(follower.model.opt.timestep))
@@ -202,13 +234,17 @@ def _acef_leader(spec: RobotSpec, follower: SimFollower, scale: float,
     clutch = Clutch(workspace)
 
     def wire(person: SimOperator, cameras: SceneCameras | None, imu_seed: int,
-             imu_noise_rad: float) -> tuple[TeleopLoop, SimLeaderRig]:
+             imu_noise_rad: float) -> tuple[TeleopLoop, SimLeaderRig, SimGloveStream | None]:
         rig = SimLeaderRig(leader, person, cameras)
         imu = SimulatedImu(rig.orientation, lambda: leader.time, noise_rad=imu_noise_rad,
                            seed=imu_seed)
+        glove, stream = (sim_glove_hand(spec, person.grip, lambda: leader.time, glove_rng)
+                         if glove_rng is not None else (None, None))
         loop = TeleopLoop.anchored(rig, arm, imu, follower, ik, clutch, config,
-                                   gripper_input=rig, simulated=[rig])
-        return loop, rig
+                                   gripper_input=glove or rig,
+                                   simulated=[rig] if stream is None else [rig, stream],
+                                   hand_input=glove)
+        return loop, rig, stream
 
     return _LeaderParts(home_tcp, workspace, arm.fk(leader_home), arm_reach(arm), clutch, wire)
 
@@ -224,11 +260,11 @@ def _joint_copy_leader(spec: RobotSpec, follower: SimFollower, scale: float,
     workspace = WorkspaceMap.anchored(start, home_tcp, scale)
 
     def wire(person: SimOperator, cameras: SceneCameras | None, imu_seed: int,
-             imu_noise_rad: float) -> tuple[JointCopyLoop, JointCopyRig]:
+             imu_noise_rad: float) -> tuple[JointCopyLoop, JointCopyRig, None]:
         rig = JointCopyRig(replica, person, cameras)
         loop = JointCopyLoop(rig, follower, follower.q, replica.kinematics.handle_pose,
                              replica.spec.scale, gripper_input=rig, simulated=[rig])
-        return loop, rig
+        return loop, rig, None
 
     return _LeaderParts(home_tcp, workspace, start, anywhere, None, wire)
 

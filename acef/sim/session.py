@@ -25,6 +25,8 @@ from acef.teleop.session import (
     open_hardware_session,
     open_joint_copy_session,
 )
+from acef.view import Status, open_view
+from acef.view.web import LOOPBACK
 
 HARDWARE_RATE_HZ = 500.0  # the leader's bus tops out near 700 Hz (`acef bench bus`)
 
@@ -41,9 +43,15 @@ def run_teleop(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    glove_port: int | None = None,
+    hand_calibration: str | None = None,
+    view: str = "auto",
+    view_host: str = LOOPBACK,
+    view_port: int = 0,
     leader_type: str = "acef",
 ) -> SessionResult:
-    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware)."""
+    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware).
+    `view` (`acef.view.VIEWS`): the live view; "auto" opens one for a person on the leader."""
     spec = get_spec(robot)
     joint_copy = leader_type == "joint_copy"
     if joint_copy and (imu_port != "sim" or trigger_id is not None):
@@ -52,16 +60,26 @@ def run_teleop(
     if joint_copy and feedback is not None and feedback.enabled:
         raise InputError("a joint-copy leader has no motors to render force feedback; "
                          "use --feedback off with --leader-type joint-copy")
+    if joint_copy and (glove_port is not None or view not in ("auto", "none")):
+        raise InputError("--glove and --view are not available with a joint-copy leader yet; "
+                         "leave them out (or --view none)")
+    if joint_copy:
+        view = "none"
     if leader_port == "sim":
         system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), feedback=feedback,
                                   device=leader_type)
         loop = system.loop
         loop.clock = RateClock(1.0 / loop.dt, realtime=True)
+        live = open_view(view, loop, system.follower, person=False, host=view_host,
+                         port=view_port, status=Status(mode="acef teleop: the simulated "
+                                                       "operator on the simulated leader"))
         try:
             loop.clock.start()
-            return drive(loop, seconds or system.duration)
+            return drive(loop, seconds or system.duration, live and live.publish)
         finally:
             loop.stop()
+            if live is not None:
+                live.close()
     layout = TableLayout()
     follower = SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
     with contextlib.ExitStack() as stack:
@@ -71,6 +89,11 @@ def run_teleop(
             return drive(loop, seconds)
         session = open_hardware_session(
             stack, spec, follower, leader_port, imu_port, imu_kind, calibration, feedback,
-            trigger_id, trigger_calibration, accept_slow_usb,
+            trigger_id, trigger_calibration, accept_slow_usb, glove_port, hand_calibration,
         )
-        return drive(session.arm(), seconds)
+        live = open_view(view, session.loop, follower, person=True, host=view_host,
+                         port=view_port, status=Status(mode=f"acef teleop: {spec.name} on the "
+                                                       "leader arm (haptics on)"))
+        if live is not None:
+            stack.callback(live.close)
+        return drive(session.arm(), seconds, live and live.publish)

@@ -20,6 +20,7 @@ from acef.sim.tasks.base import TaskBase, add_box, place_free, use_robosuite_con
 
 class Lift(TaskBase):
     name = "lift"
+    instructions = "Lift the cube off the table."
 
     def __init__(
         self,

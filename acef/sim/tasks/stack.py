@@ -29,6 +29,7 @@ from acef.sim.tasks.base import (
 
 class Stack(TaskBase):
     name = "stack"
+    instructions = "Stack the red cube on the green one."
 
     def __init__(
         self,

@@ -38,6 +38,7 @@ ARM_COLLISION = "arm-table collision"
 
 class Wipe(TaskBase):
     name = "wipe"
+    instructions = "Wipe the markings off the table, pressing along them."
 
     def __init__(
         self,
