@@ -87,7 +87,7 @@ def record_person(
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
     task_obj = make_task(task, **(task_options or {})) if task else None
-    layout = TableLayout()
+    layout = task_obj.layout if task_obj is not None else TableLayout()  # Wipe's is higher
     scene = build_scene(spec, layout)
     if task_obj is not None:
         task_obj.build(scene, np.random.default_rng(seed))

@@ -681,9 +681,9 @@ def record_hardware(
 
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
-    layout = TableLayout()
-    scene = build_scene(spec, layout)
     task_obj = make_task(task) if task is not None else None
+    layout = task_obj.layout if task_obj is not None else TableLayout()  # Wipe's is higher
+    scene = build_scene(spec, layout)
     if task_obj is not None:
         task_obj.build(scene, np.random.default_rng(seed))
     xml = portable_scene_xml(spec, scene)

@@ -70,7 +70,7 @@ def build_input_sim(spec: RobotSpec, source: Any, task: TaskBase | str | None = 
     if isinstance(task, str):
         task = make_task(task)
     rng = np.random.default_rng(seed)
-    layout = TableLayout()
+    layout = task.layout if task is not None else TableLayout()  # Wipe's table is higher
     if scene is None:
         scene = build_scene(spec, layout)
         if task is not None:
