@@ -106,18 +106,19 @@ def test_markers_put_the_ghost_on_the_target_and_the_arrow_along_the_cue():
         quiet.close()
 
 
-def test_the_dragging_task_with_its_lights_off_is_a_dark_scene_in_the_view():
-    spec = get_spec("panda")
-    models = {}
-    for on in (True, False):
-        scene = build_scene(spec)
-        make_task("box_dragging", lights_on=on).build(scene, np.random.default_rng(0))
-        models[on] = scene.compile()
-    assert lit(models[True]) and as_seen(models[True]) is models[True]
-    dark = as_seen(models[False])
-    assert not lit(models[False]) and dark is not models[False]
+def test_a_scene_with_its_lights_off_is_a_dark_scene_in_the_view():
+    """The dragging task's blind condition switches the scene's lights and headlight off (for
+    the drag's latter half); a model in that state is drawn dark."""
+    scene = build_scene(get_spec("panda"))
+    make_task("box_dragging", lights_on=False).build(scene, np.random.default_rng(0))
+    model = scene.compile()
+    assert lit(model) and as_seen(model) is model  # lit at the start, as in the paper
+    model.light_active[:] = 0
+    model.vis.headlight.active = 0
+    dark = as_seen(model)
+    assert not lit(model) and dark is not model
     assert dark.geom_rgba[:, :3].max() < 0.05 and (dark.geom_matid == -1).all()
-    assert models[False].geom_rgba[:, :3].max() > 0.5  # the physics' model is untouched
+    assert model.geom_rgba[:, :3].max() > 0.5  # the physics' model is untouched
 
 
 def test_auto_view_is_for_a_person_and_native_needs_a_display(monkeypatch, capsys):

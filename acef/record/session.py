@@ -488,7 +488,9 @@ def run_episode(ep: EpisodeSystem, session: RecordingSession) -> dict[str, Any]:
         # ended at the first instant of success would teach a policy to stop at the threshold
         metrics = run_trial(ep.system, ep.duration, stop_on_success=False, tick=tick)
         success, timed_out = bool(metrics["success"]), bool(metrics["timed_out"])
-        ending = "timed out" if timed_out else "operator stopped"
+        ending = ("timed out" if timed_out else "ended by the task" if ep.task.failure
+                  else "operator stopped")
+        metrics = {**metrics, "failure": ep.task.failure}  # the task's own cause, not the trial's
     cause = failure_cause(success, progress, metrics, ending)
     return {"success": success, "failure": cause or "", "time_s": float(metrics["time_s"]),
             "timed_out": timed_out, "phase": str(getattr(ep.system.operator, "label", "")),
