@@ -131,7 +131,7 @@ def run_ablation(robot: str = "panda", trials: int = DEFAULT_TRIALS, seed: int =
         "paper": {term: {key: [PAPER_TABLE_I[term][i], None]
                          for i, (key, _, _) in enumerate(METRICS)} for term in PAPER_TABLE_I},
         "comparisons": comparisons(results, seed),
-        "agreement": agreement(table),
+        "agreement": agreement(results, seed),
         "params": results["v2"][0]["params"] if results["v2"] else {},
         "trial_parameters": [t.__dict__ for t in drawn],
         "trials_detail": results,
@@ -159,15 +159,33 @@ def comparisons(results: dict[str, list[dict]], seed: int = 0) -> list[dict]:
     return out
 
 
-def agreement(table: dict[str, dict[str, tuple[float, float]]]) -> dict[str, dict]:
-    """Per metric: the best term in the paper and here, and whether they agree."""
+def agreement(results: dict[str, list[dict]], seed: int = 0) -> dict[str, dict]:
+    """Per metric: the best term here (by its mean) and in the paper, and a verdict on the same
+    sessions: *agrees* when the paper's best is best here and beats every other term with a
+    paired interval that excludes zero, *disagrees* when another term beats the paper's best
+    that clearly, else *inconclusive* (a best mean inside the noise names nothing)."""
     out = {}
     for i, (key, _, sense) in enumerate(METRICS):
         pick = min if sense == "min" else max
-        ours = pick(table, key=lambda t: table[t][key][0])
+        means = {t: float(np.mean([r[key] for r in rows])) for t, rows in results.items()}
+        ours = pick(means, key=means.__getitem__)
         paper = pick(PAPER_TABLE_I, key=lambda t: PAPER_TABLE_I[t][i])
-        out[key] = {"best_here": ours, "best_in_paper": paper, "agrees": ours == paper}
+        if ours == paper:
+            clear = all(_beats(results, key, sense, ours, t, seed) for t in results if t != ours)
+            result = "agrees" if clear else "inconclusive"
+        else:
+            clear = _beats(results, key, sense, ours, paper, seed)
+            result = "disagrees" if clear else "inconclusive"
+        out[key] = {"best_here": ours, "best_in_paper": paper, "verdict": result}
     return out
+
+
+def _beats(results: dict[str, list[dict]], key: str, sense: str, a: str, b: str,
+           seed: int) -> bool:
+    """Term `a` is better than `b` on `key` with a paired interval that excludes zero."""
+    d = paired_difference([r[key] for r in results[a]], [r[key] for r in results[b]], seed)
+    better = -1.0 if sense == "min" else 1.0  # the sign of a better-minus-worse difference
+    return d.excludes_zero() and better * d.estimate > 0
 
 
 def format_markdown(result: dict) -> str:
@@ -182,16 +200,15 @@ def format_markdown(result: dict) -> str:
         cells = []
         for i, (key, _, _) in enumerate(METRICS):
             cell = result["table"][term][key]
-            sd = cell["sd"] if np.isfinite(cell["sd"]) else 0.0
-            cells.append(f"{cell['mean']:.3g} ± {sd:.2g} [{PAPER_TABLE_I[term][i]:g}]")
+            sd = f"{cell['sd']:.2g}" if np.isfinite(cell["sd"]) else "—"  # one trial: no spread
+            cells.append(f"{cell['mean']:.3g} ± {sd} [{PAPER_TABLE_I[term][i]:g}]")
         lines.append(f"| {TERM_LABELS[term]} | " + " | ".join(cells) + " |")
     lines.append("")
     for key, title, _ in METRICS:
         a = result["agreement"][key]
-        agrees = "agrees with" if a["agrees"] else "DISAGREES with"
         lines.append(
-            f"- {title}: best here {TERM_LABELS[a['best_here']]}, paper "
-            f"{TERM_LABELS[a['best_in_paper']]} — the simulation {agrees} the paper."
+            f"- {title}: best mean here {TERM_LABELS[a['best_here']]}, paper "
+            f"{TERM_LABELS[a['best_in_paper']]} — {a['verdict']} (paired, same sessions)."
         )
     lines += ["", "Paired differences (same sessions), 95 % bootstrap interval, verdict:"]
     for c in result["comparisons"]:
