@@ -18,7 +18,8 @@ from acef.metrics.tasks import mean_sd
 from acef.operator.hand import HandImpedance
 from acef.robots.registry import get_spec
 from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, build_sim_teleop
-from acef.sim.demo import run_scenario, summarise
+from acef.sim.demo import summarise
+from acef.sim.runlog import run_scenario
 
 # Table I of the paper: term -> (HF energy ratio, max local jerk, leader-only jerk anomaly %,
 # feedback correlation). Units of the jerk are not stated there.

@@ -1,26 +1,36 @@
 """`acef demo`: the whole system on the built-in simulation, with a simulated operator.
 
 The operator drives the follower down onto the table, presses, drags along it, lifts off and
-moves fast in free space. The run is scored on what the paper claims: the rendered force
-follows the true contact force, free motion feels free, and the loop keeps a 1 kHz rate.
+moves fast in free space; then the follower holds payloads of 0.1–0.6 kg. The run is scored
+on what the paper claims, as a haptics engineer would measure it (`acef.metrics.cue`): the
+rendered force points the way the true contact force does, is felt early, grows with the
+contact and with the load, free motion feels free, and the loop keeps a 1 kHz rate.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from acef.feedback.spring import FeedbackConfig
-from acef.metrics.stability import feedback_correlation, stability_report
+from acef.metrics.cue import AXES, cue_report
+from acef.metrics.stability import stability_report
 from acef.robots.registry import get_spec
-from acef.sim.builder import RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.sim.builder import RobotWaypoints, ScriptedPlan, build_sim_teleop
+from acef.sim.cue import (
+    CueSetup,
+    check_targets,
+    cue_params,
+    format_cue,
+    format_targets,
+    run_payloads,
+    target_values,
+)
+from acef.sim.runlog import CONTACT_WINDOW_S, RunLog, run_scenario
 
-CONTACT_WINDOW_S = 0.02  # the true force is read as a 50 Hz force sensor would
-CONTACT_THRESHOLD_N = 1.0
 NOMINAL_SECONDS = 10.8
 
 
@@ -50,89 +60,31 @@ def demo_plan(seconds: float = NOMINAL_SECONDS):
     return plan
 
 
-@dataclass
-class RunLog:
-    """Per-tick signals of a run, in the robot frame (forces in N, positions in m)."""
-
-    time: np.ndarray
-    label: np.ndarray
-    rendered_force: np.ndarray
-    felt_force: np.ndarray
-    contact_force: np.ndarray
-    factor: np.ndarray
-    delta_ee: np.ndarray
-    tip: np.ndarray
-    ee: np.ndarray
-    leader_torque: np.ndarray
-    tick_s: np.ndarray
-
-
-def smoothed(signal: np.ndarray, window: int) -> np.ndarray:
-    """Centred moving average along time (the first axis)."""
-    if window <= 1:
-        return signal
-    kernel = np.ones(window) / window
-    pad = [(window // 2, window - 1 - window // 2)] + [(0, 0)] * (signal.ndim - 1)
-    padded = np.pad(signal, pad, mode="edge")
-    return np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="valid"), 0, padded)
-
-
-def run_scenario(system: SimTeleop, seconds: float) -> tuple[RunLog, float]:
-    """Tick the loop for `seconds` of simulated time; returns the log and the wall time."""
-    loop, rig = system.loop, system.rig
-    n = round(seconds / loop.dt)
-    cols = {name: np.zeros((n, 3)) for name in (
-        "rendered", "felt", "contact", "delta", "tip", "ee", "torque")}
-    factor, stamps, work, labels = np.zeros(n), np.zeros(n), np.zeros(n), []
-    start = time.perf_counter()
-    for i in range(n):
-        tick = loop.tick()
-        stamps[i] = tick.time
-        cols["rendered"][i] = system.workspace.direction_to_robot(tick.feedback.force)
-        cols["felt"][i] = system.workspace.direction_to_robot(system.operator.hand.felt_force)
-        cols["contact"][i] = system.contact.on_robot(system.follower.data)
-        cols["delta"][i] = tick.feedback.delta_ee
-        cols["tip"][i] = tick.tip
-        cols["ee"][i] = tick.ee
-        cols["torque"][i] = tick.leader_torque
-        factor[i] = tick.feedback.factor
-        work[i] = tick.work_s
-        labels.append(rig.label)
-    wall = time.perf_counter() - start
-    log = RunLog(
-        stamps, np.array(labels), cols["rendered"], cols["felt"], cols["contact"], factor,
-        cols["delta"], cols["tip"], cols["ee"], cols["torque"], work,
-    )
-    return log, wall
-
-
 def summarise(log: RunLog, wall: float, robot: str, config: FeedbackConfig, fs: float) -> dict:
-    window = max(1, round(CONTACT_WINDOW_S * fs))
-    contact = smoothed(log.contact_force, window)
+    """The run's cue figures (`cue`), the ablation's (`stability`) and the loop's timing."""
+    contact = log.sensed_contact(fs)
+    params = cue_params(config)
     contact_norm = np.linalg.norm(contact, axis=1)
     rendered_norm = np.linalg.norm(log.rendered_force, axis=1)
-    in_contact = contact_norm > CONTACT_THRESHOLD_N
-    free = (log.label == "fast") & ~in_contact
-    r, lag = feedback_correlation(log.rendered_force, contact, fs)
+    in_contact = contact_norm > params.contact_on
+    fast = (log.label == "fast") & ~in_contact
     delta_norm = np.linalg.norm(log.delta_ee, axis=1)
-    stability = stability_report(fs, log.tip, log.ee, log.rendered_force, contact)
     sim_seconds = float(log.time[-1]) if log.time.size else 0.0
+
+    def mean_over(x: np.ndarray, mask: np.ndarray) -> float | None:
+        return float(x[mask].mean()) if mask.any() else None
+
     return {
         "robot": robot,
         "feedback": config.enabled,
         "velocity_term": config.velocity_term,
-        "feedback_correlation": float(r),
-        "feedback_lag_s": float(lag),
-        "contact_feedback_mean_N": float(rendered_norm[in_contact].mean()) if in_contact.any()
-        else 0.0,
-        "contact_force_mean_N": float(contact_norm[in_contact].mean()) if in_contact.any()
-        else 0.0,
-        "free_motion_feedback_rms_N": float(np.sqrt(np.mean(rendered_norm[free] ** 2)))
-        if free.any() else 0.0,
-        "tracking_error_mm_p95": float(np.percentile(delta_norm[free], 95) * 1e3)
-        if free.any() else 0.0,
-        "felt_force_contact_mean_N": float(np.linalg.norm(log.felt_force, axis=1)[in_contact]
-                                           .mean()) if in_contact.any() else 0.0,
+        "cue": cue_report(log.rendered_force, contact, fs, params),
+        "contact_feedback_mean_N": mean_over(rendered_norm, in_contact),
+        "contact_force_mean_N": mean_over(contact_norm, in_contact),
+        "felt_force_contact_mean_N": mean_over(np.linalg.norm(log.felt_force, axis=1),
+                                               in_contact),
+        "tracking_error_mm_p95": float(np.percentile(delta_norm[fast], 95) * 1e3)
+        if fast.any() else None,
         "leader_torque_max_Nm": float(np.abs(log.leader_torque).max()),
         "tick_us_median": float(np.median(log.tick_s) * 1e6),
         "tick_us_p99": float(np.percentile(log.tick_s, 99) * 1e6),
@@ -140,54 +92,72 @@ def summarise(log: RunLog, wall: float, robot: str, config: FeedbackConfig, fs: 
         "wall_realtime_factor": sim_seconds / wall if wall > 0 else 0.0,
         "sim_seconds": sim_seconds,
         "wall_seconds": wall,
-        "stability": stability,
-        "params": {
-            "alpha": config.alpha, "v_ref_m_s": config.v_ref, "stiffness_N_m": config.stiffness,
-            "damping_N_s_m": config.damping, "max_force_N": config.max_force,
-            "contact_window_s": CONTACT_WINDOW_S, "contact_threshold_N": CONTACT_THRESHOLD_N,
-            "rate_hz": fs,
-        },
+        "stability": stability_report(fs, log.tip, log.ee, log.rendered_force, contact),
+        "params": {**dataclasses.asdict(config), "contact_window_s": CONTACT_WINDOW_S,
+                   "rate_hz": fs},
     }
 
 
 def plot(log: RunLog, summary: dict, path: Path) -> None:
+    """Signed per-axis forces (rendered on the leader and true contact, both in the robot's
+    base frame) with the contact events shaded; then the factor, |Δee| and the tick time."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    fs = summary["params"]["rate_hz"]
+    cue = summary["cue"]
+    fig, axes = plt.subplots(6, 1, figsize=(10, 12), sharex=True,
+                             gridspec_kw={"height_ratios": [2, 2, 2, 1, 1, 1]})
     t = log.time
-    contact = np.linalg.norm(smoothed(log.contact_force, 20), axis=1)
-    ax = axes[0]
-    ax.plot(t, np.linalg.norm(log.rendered_force, axis=1), label="rendered on leader (N)")
-    ax.set_ylabel("leader force (N)")
-    twin = ax.twinx()
-    twin.plot(t, contact, color="tab:red", alpha=0.6, label="true contact at follower (N)")
-    twin.set_ylabel("contact force (N)")
-    ax.set_title(
+    contact = log.sensed_contact(fs)
+    for i, axis in enumerate(AXES):
+        ax = axes[i]
+        ax.plot(t, log.rendered_force[:, i], color="tab:blue", label=f"rendered {axis} (N)")
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_ylabel(f"leader {axis} (N)", color="tab:blue")
+        twin = ax.twinx()
+        twin.plot(t, contact[:, i], color="tab:red", alpha=0.7, label=f"true contact {axis} (N)")
+        twin.set_ylabel(f"contact {axis} (N)", color="tab:red")
+        for a, y in ((ax, log.rendered_force[:, i]), (twin, contact[:, i])):
+            a.set_ylim(*_symmetric(y))  # zero mid-height on both axes: signs compare by eye
+        r = cue["signed_correlation"][f"r_{axis}"]
+        ax.set_title(f"{axis}: signed r = {'—' if r is None else f'{r:.2f}'}", fontsize=9,
+                     loc="left")
+    onset = cue["timing"]["onset"]["median_s"]
+    pooled = cue["signed_correlation"]["r_pooled"]
+    fig.suptitle(
         f"{summary['robot']}: feedback {'on' if summary['feedback'] else 'off'}, "
-        f"h = {summary['velocity_term']}, r = {summary['feedback_correlation']:.2f}"
-    )
-    ax.legend(loc="upper left")
-    twin.legend(loc="upper right")
-    axes[1].plot(t, log.factor)
-    axes[1].set_ylabel("feedback factor")
-    axes[2].plot(t, np.linalg.norm(log.delta_ee, axis=1) * 1e3)
-    axes[2].set_ylabel("|Δee| (mm)")
-    axes[3].plot(t, log.tick_s * 1e6, lw=0.5)
-    axes[3].axhline(1e6 / summary["params"]["rate_hz"], color="k", ls="--", lw=0.8)
-    axes[3].set_ylabel("tick (µs)")
-    axes[3].set_xlabel("time (s)")
+        f"h = {summary['velocity_term']}; onset median "
+        f"{'—' if onset is None else f'{onset * 1e3:.0f} ms'}, pooled signed r = "
+        f"{'—' if pooled is None else f'{pooled:.2f}'}; shaded: contact events "
+        f"(> {cue['params']['contact_on']:g} N)", fontsize=10)
+    axes[3].plot(t, log.factor)
+    axes[3].set_ylabel("factor")
+    axes[4].plot(t, np.linalg.norm(log.delta_ee, axis=1) * 1e3)
+    axes[4].set_ylabel("|Δee| (mm)")
+    axes[5].plot(t, log.tick_s * 1e6, lw=0.5)
+    axes[5].axhline(1e6 / fs, color="k", ls="--", lw=0.8)
+    axes[5].set_ylabel("tick (µs)")
+    axes[5].set_xlabel("time (s)")
+    for start, end in cue["event_times_s"]:
+        for a in axes:
+            a.axvspan(start, end, color="tab:orange", alpha=0.15, lw=0)
     for label in ("contact", "drag", "lift", "fast", "home"):
         idx = np.flatnonzero(log.label == label)
         if idx.size:
             for a in axes:
                 a.axvline(t[idx[0]], color="0.8", lw=0.8)
-            axes[0].text(t[idx[0]], axes[0].get_ylim()[1] * 0.9, label, fontsize=8)
+            axes[0].text(t[idx[0]], axes[0].get_ylim()[1] * 0.75, label, fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _symmetric(y: np.ndarray) -> tuple[float, float]:
+    top = 1.1 * max(float(np.abs(y).max()), 1e-3)
+    return -top, top
 
 
 def run_demo(
@@ -204,6 +174,10 @@ def run_demo(
     telemetry = system.loop.telemetry()
     summary["stages"] = telemetry.pop("stages")
     summary["loop"] = telemetry
+    summary["cue"]["weight"] = run_payloads(CueSetup(robot, feedback=config))
+    summary["targets"] = check_targets(target_values(
+        summary["cue"], summary["cue"]["weight"],
+        summary["stability"]["passivity_min_energy_J"]))
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -216,12 +190,9 @@ def format_summary(summary: dict) -> str:
     return "\n".join([
         f"robot {s['robot']}  feedback {'on' if s['feedback'] else 'off'}  "
         f"velocity term {s['velocity_term']}",
-        f"  feedback correlation r = {s['feedback_correlation']:.3f} "
-        f"(lag {s['feedback_lag_s'] * 1e3:.0f} ms)",
-        f"  in contact: rendered {s['contact_feedback_mean_N']:.2f} N for "
-        f"{s['contact_force_mean_N']:.1f} N at the follower",
-        f"  fast free motion: rendered rms {s['free_motion_feedback_rms_N']:.2f} N, "
-        f"tracking error p95 {s['tracking_error_mm_p95']:.1f} mm",
+        *format_cue(s["cue"], s["cue"].get("weight")),
+        f"  passivity observer: min energy {s['stability']['passivity_min_energy_J']:.2g} J",
+        *([format_targets(s["targets"])] if "targets" in s else []),
         f"  tick median {s['tick_us_median']:.0f} µs, p99 {s['tick_us_p99']:.0f} µs, "
         f"real-time factor {s['realtime_factor']:.2f} at {s['params']['rate_hz']:.0f} Hz "
         f"({s['wall_realtime_factor']:.2f} with the demo's logging)",

@@ -1,0 +1,261 @@
+"""Scenarios that measure the force cue: press-hold-release and payload holding.
+
+Press-hold-release: the simulated operator lowers the follower onto the table at a given
+approach speed (2–10 cm/s), presses to a depth that gives at most ~40 N, holds, lifts off and
+waits in free air; each press is one contact event for onset, release and proportionality.
+Payloads: the follower holds still in free air while a load its controller does not know
+hangs on the TCP (0.1–0.6 kg, the stacking task's premise); the rendered vertical force per
+load gives the weight discrimination.
+
+Both run the real loop through `build_sim_teleop`, the demo's logging (`run_scenario`) and the
+cue metrics (`acef.metrics.cue`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from acef.feedback.spring import FeedbackConfig
+from acef.metrics.cue import (
+    CueParams,
+    cue_report,
+    in_contact_fidelity,
+    signed_correlation,
+    weight_discrimination,
+)
+from acef.operator.hand import HandImpedance
+from acef.operator.script import min_jerk
+from acef.robots.registry import get_spec
+from acef.robots.spec import RobotSpec
+from acef.sim.builder import SCALE, Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.sim.runlog import RunLog, run_scenario
+
+GRAVITY = 9.81
+# (approach speed at the table surface in m/s, press depth of the target below it in m)
+PRESSES = ((0.02, 0.006), (0.05, 0.010), (0.10, 0.008), (0.05, 0.004), (0.10, 0.012))
+HOVER = 0.015  # each press starts this far above the table (m)
+PAYLOADS_KG = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+PAYLOAD_HOLD_S = 1.2  # per payload; the mean is taken over its second half
+
+
+@dataclass(frozen=True)
+class CueSetup:
+    """Everything a cue scenario varies: the cue's parameters, the workspace scale, the
+    follower's PD gains (a factor on the spec's Kp; Kd by its square root, as the soft
+    controller scales them) and the operator's hand."""
+
+    robot: str = "panda"
+    feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
+    scale: float = SCALE
+    follower_gain: float = 1.0
+    hand: HandImpedance | None = None
+    seed: int = 0
+
+    def spec(self) -> RobotSpec:
+        spec = get_spec(self.robot)
+        if self.follower_gain == 1.0:
+            return spec
+        return dataclasses.replace(spec, kp=spec.kp * self.follower_gain,
+                                   kd=spec.kd * np.sqrt(self.follower_gain))
+
+    def build(self, plan: Plan) -> SimTeleop:
+        return build_sim_teleop(self.spec(), ScriptedPlan(plan), feedback=self.feedback,
+                                hand=self.hand, seed=self.seed, scale=self.scale)
+
+
+def crossing_duration(above: float, below: float, speed: float) -> float:
+    """Duration of a minimum-jerk move from `above` over a surface to `below` under it that
+    crosses the surface at `speed` (m/s)."""
+    length = above + below
+    lo, hi = 0.0, 1.0
+    for _ in range(60):  # the phase at which the move reaches the surface
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if min_jerk(mid)[0] < above / length else (lo, mid)
+    return length * min_jerk(lo)[1] / speed
+
+
+def press_hold_release_plan(presses: tuple[tuple[float, float], ...] = PRESSES) -> Plan:
+    def plan(home: np.ndarray, table: float) -> RobotWaypoints:
+        c = np.array([home[0], 0.0, table])
+        z = np.array([0.0, 0.0, 1.0])
+        steps = [(1.0, home, "rest"), (1.2, c + HOVER * z, "hover")]
+        for speed, depth in presses:
+            steps += [
+                (0.4, c + HOVER * z, "hover"),
+                (crossing_duration(HOVER, depth, speed), c - depth * z, "press"),
+                (0.8, c - depth * z, "hold"),
+                (crossing_duration(depth, HOVER, speed), c + HOVER * z, "release"),
+            ]
+        steps.append((0.6, c + HOVER * z, "hover"))
+        return [(d, np.asarray(p, dtype=float), label, 1.0) for d, p, label in steps]
+    return plan
+
+
+def cue_params(config: FeedbackConfig) -> CueParams:
+    return CueParams(cap=config.max_force)
+
+
+def run_press_hold_release(setup: CueSetup | None = None,
+                           presses: tuple[tuple[float, float], ...] = PRESSES,
+                           ceiling: bool = False) -> dict:
+    """The press-hold-release scenario's cue report, with the presses it made (and, with
+    `ceiling`, what limits any cue computed from Δee: `estimator_ceiling`)."""
+    setup = setup or CueSetup()
+    system = setup.build(press_hold_release_plan(presses))
+    log, _ = run_scenario(system, system.duration)
+    fs = 1.0 / system.loop.dt
+    report = cue_report(log.rendered_force, log.sensed_contact(fs), fs,
+                        cue_params(setup.feedback))
+    report["presses"] = [{"approach_m_s": v, "depth_m": d} for v, d in presses]
+    if ceiling:
+        report["estimator_ceiling"] = estimator_ceiling(system, log, fs)
+    return report
+
+
+def estimator_ceiling(system: SimTeleop, log: RunLog, fs: float) -> dict:
+    """What limits the cue: the in-contact fidelity of the signals it could be computed from,
+    each rendered linearly and without a cap (the best any gain could do):
+
+    - `delta_ee`: the tracking error the paper's cue is built on, −Δee;
+    - `joint_statics`: the contact force the follower's joint PD balances at rest,
+      F = −(Jᵀ)⁺·Kp·(q* − q) (a sensorless estimate that knows the controller's gains).
+    """
+    follower = system.follower
+    data = mujoco.MjData(follower.model)
+    jac = np.zeros((3, follower.model.nv))
+    kp = follower.controller.kp
+    statics = np.zeros((len(log.q), 3))
+    for i, (q_target, q) in enumerate(zip(log.q_target, log.q, strict=True)):
+        data.qpos[follower.index.qpos] = q
+        mujoco.mj_kinematics(follower.model, data)
+        mujoco.mj_comPos(follower.model, data)
+        mujoco.mj_jacSite(follower.model, data, jac, None, follower.index.tcp_site)
+        statics[i] = -np.linalg.lstsq(jac[:, follower.index.dof].T, kp * (q_target - q),
+                                      rcond=None)[0]
+    contact = log.sensed_contact(fs)
+    params = CueParams()
+    out = {}
+    for name, signal in (("delta_ee", -log.delta_ee), ("joint_statics", statics)):
+        fidelity = in_contact_fidelity(signal, contact, math.inf, params.contact_on,
+                                       params.proportional_up_to)
+        out[name] = {"in_contact_r": fidelity["r"],
+                     "pooled_r": signed_correlation(signal, contact)["r_pooled"]}
+    return out
+
+
+def run_payloads(setup: CueSetup | None = None,
+                 masses_kg: tuple[float, ...] = PAYLOADS_KG) -> dict:
+    """Weight discrimination: the follower holds still 10 cm above the table while each
+    payload in turn hangs on its TCP (an external force the controller does not model)."""
+    setup = setup or CueSetup()
+
+    def plan(home: np.ndarray, table: float) -> RobotWaypoints:
+        hold = np.array([home[0], 0.0, table + 0.10])
+        return [(1.0, home, "rest", 1.0), (1.0, hold, "hold", 1.0),
+                (PAYLOAD_HOLD_S * len(masses_kg) + 0.5, hold, "hold", 1.0)]
+
+    system = setup.build(plan)
+    follower = system.follower
+    body = follower.model.site_bodyid[follower.index.tcp_site]
+    run_scenario(system, 2.5)
+    down = []
+    for mass in masses_kg:
+        follower.data.xfrc_applied[body, 2] = -mass * GRAVITY
+        log, _ = run_scenario(system, PAYLOAD_HOLD_S)
+        settled = log.rendered_force[len(log.rendered_force) // 2:]
+        down.append(-float(settled[:, 2].mean()))
+    return weight_discrimination(masses_kg, down)
+
+
+PASSIVITY_TOLERANCE_J = 1e-3  # the observer may dip this far below zero (numerical energy)
+# The issue's targets for the cue: figure -> (bound, "max" or "min", what it says)
+TARGETS: dict[str, tuple[float, str, str]] = {
+    "onset_median_s": (0.040, "max", "onset ≤ 40 ms (median over contact events)"),
+    "in_contact_r": (0.8, "min", "in-contact r ≥ 0.8 (contact up to 40 N, below the cap)"),
+    "share_at_cap": (0.2, "max", "≤ 20 % of in-contact samples (up to 40 N) at the cap"),
+    "free_motion_rms_N": (0.3, "max", "free-motion rms ≤ 0.3 N (every non-contact sample)"),
+    "passivity_min_energy_J": (-PASSIVITY_TOLERANCE_J, "min",
+                               "passivity observer ≥ -1 mJ (its tolerance)"),
+    "weight_span_N": (2.0, "min", "2 N between the 0.1 kg and the 0.6 kg payload"),
+}
+
+
+def target_values(cue: dict, weight: dict | None = None,
+                  passivity_min_energy_J: float | None = None) -> dict[str, float | None]:
+    """The figures the targets bound, from a cue report (and the payload scenario)."""
+    return {
+        "onset_median_s": cue["timing"]["onset"]["median_s"],
+        "in_contact_r": cue["fidelity"]["r"],
+        "share_at_cap": cue["fidelity"]["share_at_cap"],
+        "free_motion_rms_N": cue["free_motion"]["rms_N"],
+        "passivity_min_energy_J": passivity_min_energy_J,
+        "weight_span_N": weight["span_N"] if weight else None,
+    }
+
+
+def check_targets(values: dict[str, float | None]) -> dict[str, dict]:
+    """Each target with its figure and whether it is met (None: not measured in this run)."""
+    out = {}
+    for key, (bound, sense, text) in TARGETS.items():
+        value = values.get(key)
+        met = None if value is None else (value <= bound if sense == "max" else value >= bound)
+        out[key] = {"value": value, "bound": bound, "met": met, "target": text}
+    return out
+
+
+def _ms(x: float | None) -> str:
+    return "—" if x is None else f"{x * 1e3:.0f} ms"
+
+
+def _num(x: float | None, digits: int = 2) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def format_cue(cue: dict, weight: dict | None = None) -> list[str]:
+    """The cue figures as summary lines."""
+    s, t, f, m, lag = (cue[k] for k in ("signed_correlation", "timing", "fidelity",
+                                         "free_motion", "lag"))
+    p = cue["params"]
+    lag_note = (" — ON THE BOUND of the search window: the true lag lies outside it"
+                if lag["at_bound"] else "")
+    lines = [
+        f"  cue direction (robot base frame): signed r x {_num(s['r_x'])}, y {_num(s['r_y'])}, "
+        f"z {_num(s['r_z'])}; pooled {_num(s['r_pooled'])}",
+        f"  cue timing over {t['events']} contact events (contact > {p['contact_on']:g} N → "
+        f"rendered > {p['rendered_on']:g} N): onset median {_ms(t['onset']['median_s'])}, "
+        f"max {_ms(t['onset']['max_s'])}, {t['onset']['missed']} missed; release median "
+        f"{_ms(t['release']['median_s'])}, max {_ms(t['release']['max_s'])}",
+        f"  in contact up to {p['proportional_up_to']:g} N: r {_num(f['r'])}, slope "
+        f"{_num(f['slope_N_per_N'], 3)} N/N below the cap; {_pct(f['share_at_cap'])} at the "
+        f"{p['cap']:g} N cap ({_pct(f['share_at_cap_all'])} of all contact, which peaks at "
+        f"{f['contact_max_N']:.0f} N)",
+        f"  free motion ({m['samples']} non-contact samples): rms {_num(m['rms_N'])} N, p95 "
+        f"{_num(m['p95_N'])} N; rms {_num(m['rms_away_N'])} N more than "
+        f"{p['settle_s'] * 1e3:.0f} ms from contact",
+        f"  lag: best {_ms(lag['lag_s'])} (pooled r {_num(lag['r'])}) in "
+        f"[{lag['window_s'][0] * 1e3:.0f}, {lag['window_s'][1] * 1e3:.0f}] ms{lag_note}",
+    ]
+    if weight is not None:
+        step = weight["min_step_kg"]
+        lines.append(
+            f"  weight: {weight['slope_N_per_kg']:.2f} N/kg, {weight['span_N']:.2f} N between "
+            f"{min(weight['masses_kg']):g} and {max(weight['masses_kg']):g} kg; "
+            f"{weight['step_N']:g} N needs "
+            + ("a heavier load (the cue does not grow with mass)" if step is None
+               else f"{step:.2f} kg"))
+    return lines
+
+
+def format_targets(targets: dict[str, dict]) -> str:
+    marks = {True: "met", False: "MISSED", None: "not measured"}
+    return "  targets: " + "; ".join(f"{t['target']}: {marks[t['met']]}"
+                                     for t in targets.values())
+
+
+def _pct(x: float | None) -> str:
+    return "—" if x is None else f"{100 * x:.0f} %"

@@ -1,0 +1,78 @@
+"""A scripted run's per-tick signals, logged in the robot frame for scoring and plotting."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from acef.sim.builder import SimTeleop
+
+CONTACT_WINDOW_S = 0.02  # the true force is read as a 50 Hz force sensor would
+
+
+@dataclass
+class RunLog:
+    """Per-tick signals of a run, in the robot frame (forces in N, positions in m)."""
+
+    time: np.ndarray
+    label: np.ndarray
+    rendered_force: np.ndarray
+    felt_force: np.ndarray
+    contact_force: np.ndarray
+    factor: np.ndarray
+    delta_ee: np.ndarray
+    tip: np.ndarray
+    ee: np.ndarray
+    leader_torque: np.ndarray
+    tick_s: np.ndarray
+    q_target: np.ndarray  # the follower's joint targets and joint angles, (N, dof)
+    q: np.ndarray
+
+    def sensed_contact(self, fs: float) -> np.ndarray:
+        """The true contact force averaged over 20 ms, as a 50 Hz force sensor reads it."""
+        return smoothed(self.contact_force, max(1, round(CONTACT_WINDOW_S * fs)))
+
+
+def smoothed(signal: np.ndarray, window: int) -> np.ndarray:
+    """Centred moving average along time (the first axis)."""
+    if window <= 1:
+        return signal
+    kernel = np.ones(window) / window
+    pad = [(window // 2, window - 1 - window // 2)] + [(0, 0)] * (signal.ndim - 1)
+    padded = np.pad(signal, pad, mode="edge")
+    return np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="valid"), 0, padded)
+
+
+def run_scenario(system: SimTeleop, seconds: float) -> tuple[RunLog, float]:
+    """Tick the loop for `seconds` of simulated time; returns the log and the wall time."""
+    loop, rig = system.loop, system.rig
+    n = round(seconds / loop.dt)
+    cols = {name: np.zeros((n, 3)) for name in (
+        "rendered", "felt", "contact", "delta", "tip", "ee", "torque")}
+    factor, stamps, work, labels = np.zeros(n), np.zeros(n), np.zeros(n), []
+    dof = system.follower.q.size
+    q_target, q = np.zeros((n, dof)), np.zeros((n, dof))
+    start = time.perf_counter()
+    for i in range(n):
+        tick = loop.tick()
+        stamps[i] = tick.time
+        cols["rendered"][i] = system.workspace.direction_to_robot(tick.feedback.force)
+        cols["felt"][i] = system.workspace.direction_to_robot(system.operator.hand.felt_force)
+        cols["contact"][i] = system.contact.on_robot(system.follower.data)
+        cols["delta"][i] = tick.feedback.delta_ee
+        cols["tip"][i] = tick.tip
+        cols["ee"][i] = tick.ee
+        cols["torque"][i] = tick.leader_torque
+        q_target[i] = tick.q_target
+        q[i] = system.follower.q
+        factor[i] = tick.feedback.factor
+        work[i] = tick.work_s
+        labels.append(rig.label)
+    wall = time.perf_counter() - start
+    log = RunLog(
+        stamps, np.array(labels), cols["rendered"], cols["felt"], cols["contact"], factor,
+        cols["delta"], cols["tip"], cols["ee"], cols["torque"], work, q_target, q,
+    )
+    return log, wall
