@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import json
+
+import pytest
+
 from acef.experiments.ablation import (
+    CONDITIONS,
     METRICS,
     PAPER_TABLE_I,
+    SENSITIVITY,
     agreement,
+    cell,
     draw_trials,
     format_markdown,
     run_ablation,
@@ -17,25 +24,69 @@ def test_trials_are_seeded():
     assert draw_trials(3, 7) != draw_trials(3, 8)
 
 
-def test_agreement_names_the_best_term_per_metric():
-    # a synthetic table where tanh wins everything: nothing agrees with the paper's |v|
-    table = {
-        term: {key: ((0.0 if sense == "min" else 1.0) if term == "tanh"
-                     else (1.0 if sense == "min" else 0.0), 0.0)
-               for key, _, sense in METRICS}
-        for term in PAPER_TABLE_I
-    }
-    verdicts = agreement(table)
-    assert all(v["best_here"] == "tanh" and v["best_in_paper"] == "abs" and not v["agrees"]
-               for v in verdicts.values())
+def _runs(values: dict[str, list[float]]) -> dict[str, list[dict]]:
+    """Per term, one row per trial with every Table-I metric set to that trial's value."""
+    return {term: [{key: v for key, *_ in METRICS[:4]} for v in vals]
+            for term, vals in values.items()}
 
 
-def test_ablation_runs_and_prints_ours_beside_the_paper():
-    result = run_ablation("panda", trials=1, seed=3)
-    for term in PAPER_TABLE_I:
-        row = result["table"][term]
-        assert 0.0 <= row["hf_energy_ratio"]["mean"] <= 1.0
-        assert -1.0 <= row["feedback_correlation"]["mean"] <= 1.0
+def test_agreement_needs_a_paired_interval_that_excludes_zero():
+    # lower is better for the first three metrics, higher for the correlation: make tanh
+    # clearly best on every one over three paired trials
+    clear = {"tanh": [0.1, 0.12, 0.11], "abs": [0.5, 0.55, 0.52], "v2": [0.6, 0.7, 0.65],
+             "exp": [0.8, 0.85, 0.9]}
+    verdicts = agreement(_runs(clear))
+    hf = verdicts["hf_energy_ratio"]
+    assert hf["best_here"] == "tanh" and hf["best_in_paper"] == "abs"
+    assert hf["verdict"] == "disagrees"
+    # the correlation is "higher is better": there abs (middle) loses to exp, clearly
+    assert verdicts["feedback_correlation"]["best_here"] == "exp"
+    # one trial: no interval, no verdict either way
+    one = agreement(_runs({t: v[:1] for t, v in clear.items()}))
+    assert all(v["verdict"] == "inconclusive" and v["paired_difference_interval"] is None
+               for v in one.values())
+    # overlapping trials: the best here is the paper's, but not clearly
+    noisy = {"abs": [0.1, 0.9, 0.5], "tanh": [0.9, 0.1, 0.55], "v2": [1.0, 1.0, 1.0],
+             "exp": [2.0, 2.0, 2.0]}
+    assert agreement(_runs(noisy))["hf_energy_ratio"]["verdict"] == "inconclusive"
+
+
+def test_one_trial_has_a_null_spread_never_zero_or_nan():
+    assert cell([0.3]) == {"mean": 0.3, "sd": None, "n": 1}
+    assert cell([None, None]) == {"mean": None, "sd": None, "n": 0}
+    assert cell([1.0, 3.0])["sd"] == pytest.approx(1.4142135623730951)
+
+
+@pytest.fixture(scope="module")
+def one_trial():
+    return run_ablation("panda", trials=1, seed=3)
+
+
+def test_ablation_runs_both_conditions_beside_the_paper(one_trial):
+    result = one_trial
+    assert set(result["tables"]) == set(CONDITIONS)
+    for condition in CONDITIONS:
+        for term in PAPER_TABLE_I:
+            row = result["tables"][condition][term]
+            assert 0.0 <= row["hf_energy_ratio"]["mean"] <= 1.0
+            assert -1.0 <= row["feedback_correlation"]["mean"] <= 1.0
+            assert row["hf_energy_ratio"]["sd"] is None  # one trial
+    assert result["conditions"]["paper"]["feedback"]["speed_hold_s"] == 0.0
+    assert result["conditions"]["acef"]["feedback"]["speed_hold_s"] > 0.0
     text = format_markdown(result)
-    assert "[0.758]" in text and "Parameters:" in text
-    assert text.count("the simulation") == len(METRICS)
+    assert "[0.758]" in text and "Parameters:" in text and "± 0" not in text
+    assert "instantaneous follower speed" in text and "acef's defaults" in text
+    assert text.count("inconclusive (one trial") == 4 * len(CONDITIONS)
+    json.dumps(result, allow_nan=False)  # null, never NaN
+
+
+def test_ablation_reports_each_metrics_ranking_under_its_parameters(one_trial):
+    sens = one_trial["sensitivity"]
+    assert set(sens) == set(SENSITIVITY)
+    for key, (param, values) in SENSITIVITY.items():
+        assert sens[key]["parameter"] == param
+        for condition in CONDITIONS:
+            rankings = sens[key][condition]["rankings"]
+            assert list(rankings) == [str(v) for v in values]
+            assert all(sorted(order) == sorted(PAPER_TABLE_I) for order in rankings.values())
+    assert "cutoff_hz=2.0" in format_markdown(one_trial)

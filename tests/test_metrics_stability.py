@@ -174,31 +174,44 @@ def test_robust_threshold_uses_normal_scaled_mad() -> None:
 
 
 def test_spikes_only_in_leader_are_counted() -> None:
-    leader = with_spikes(noisy_path(1), SPIKES)
-    follower = noisy_path(2, scale=2.5)  # other frame and scale: thresholds are per signal
-    pct = leader_only_jerk_anomaly(leader, follower, FS)
+    leader_ref, follower_ref = noisy_path(1), noisy_path(2, scale=2.5)  # other frame and scale
+    leader = with_spikes(leader_ref, SPIKES)
+    pct = leader_only_jerk_anomaly(leader, follower_ref, leader_ref, follower_ref, FS)
     assert pct == pytest.approx(expected_leader_only_pct(len(SPIKES)), abs=ONE_SAMPLE_PCT)
 
 
-def test_spikes_in_both_are_not_leader_only() -> None:
+def test_a_run_identical_to_its_reference_has_no_anomaly() -> None:
+    """The motion's own jerk (here: sharp noise and impulses in both runs) is not the
+    renderer's: only what the feedback added counts."""
     leader = with_spikes(noisy_path(1), SPIKES)
-    follower = with_spikes(noisy_path(2, scale=2.5), SPIKES, amp=2.5e-4)
-    assert leader_only_jerk_anomaly(leader, follower, FS) <= ONE_SAMPLE_PCT
+    follower = noisy_path(2, scale=2.5)
+    assert leader_only_jerk_anomaly(leader, follower, leader.copy(), follower.copy(), FS) == 0.0
+
+
+def test_spikes_in_both_are_not_leader_only() -> None:
+    leader_ref, follower_ref = noisy_path(1), noisy_path(2, scale=2.5)
+    leader = with_spikes(leader_ref, SPIKES)
+    follower = with_spikes(follower_ref, SPIKES, amp=2.5e-4)
+    assert leader_only_jerk_anomaly(leader, follower, leader_ref, follower_ref, FS) \
+        <= ONE_SAMPLE_PCT
 
 
 def test_coincidence_window_absorbs_follower_lag() -> None:
-    leader = with_spikes(noisy_path(1), SPIKES)
-    follower = with_spikes(noisy_path(2), SPIKES + 5)  # follower 10 ms late
-    assert leader_only_jerk_anomaly(leader, follower, FS, coincidence_s=0.02) <= ONE_SAMPLE_PCT
-    strict = leader_only_jerk_anomaly(leader, follower, FS, coincidence_s=0.0)
+    leader_ref, follower_ref = noisy_path(1), noisy_path(2)
+    leader = with_spikes(leader_ref, SPIKES)
+    follower = with_spikes(follower_ref, SPIKES + 5)  # follower 10 ms late
+    paths = (leader, follower, leader_ref, follower_ref)
+    assert leader_only_jerk_anomaly(*paths, FS, coincidence_s=0.02) <= ONE_SAMPLE_PCT
+    strict = leader_only_jerk_anomaly(*paths, FS, coincidence_s=0.0)
     assert strict == pytest.approx(expected_leader_only_pct(len(SPIKES)), abs=ONE_SAMPLE_PCT)
 
 
 def test_larger_k_flags_fewer_samples() -> None:
-    leader = with_spikes(noisy_path(1), SPIKES)
-    follower = noisy_path(2)
-    loose = leader_only_jerk_anomaly(leader, follower, FS, k=1.0)
-    assert loose > leader_only_jerk_anomaly(leader, follower, FS, k=5.0)
+    leader_ref, follower = noisy_path(1), noisy_path(2)
+    leader = leader_ref + 2e-6 * np.random.default_rng(3).standard_normal(leader_ref.shape)
+    leader = with_spikes(leader, SPIKES)
+    paths = (leader, follower, leader_ref, follower)
+    assert leader_only_jerk_anomaly(*paths, FS, k=1.0) > leader_only_jerk_anomaly(*paths, FS, k=5.0)
 
 
 # --- feedback correlation ----------------------------------------------------------------
@@ -341,7 +354,11 @@ def test_stability_report_matches_parts_and_lists_params() -> None:
     assert report["feedback_lag_s"] == lag
     assert report["hf_energy_ratio"] == high_frequency_energy_ratio(rendered, FS)
     assert report["max_local_jerk_m_s3"] == max_local_jerk(leader, FS)
-    assert report["leader_only_jerk_anomaly_pct"] == leader_only_jerk_anomaly(leader, follower, FS)
+    assert report["leader_only_jerk_anomaly_pct"] is None  # no reference run given
+    with_ref = stability_report(FS, leader, follower, rendered, contact, max_lag_s=0.03,
+                                reference=(noisy_path(1)[:n], noisy_path(2)[:n]))
+    assert with_ref["leader_only_jerk_anomaly_pct"] == leader_only_jerk_anomaly(
+        leader, follower, noisy_path(1)[:n], noisy_path(2)[:n], FS)
     assert {"passivity_final_energy_J", "passivity_min_energy_J"} <= report.keys()
     assert report["params"] == {
         "fs": FS,
@@ -354,6 +371,7 @@ def test_stability_report_matches_parts_and_lists_params() -> None:
         "coincidence_s": 0.02,
         "max_lag_s": 0.03,
         "correlation_on": "magnitudes of (N, d) inputs",
+        "anomaly_against": None,
     }
 
 

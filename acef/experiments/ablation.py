@@ -1,25 +1,38 @@
-"""The paper's ablation (Table I): four velocity terms × four stability metrics.
+"""The paper's ablation (Table I): four velocity terms × four stability metrics, and the cue.
 
 Each trial is a contact-rich session by a simulated operator (approach, press, drag, lift,
 fast free motion) whose hand impedance, timing, press depth and motion amplitude are drawn
-from a seeded generator; every velocity term sees the same trials. The metrics are defined in
-`acef.metrics.stability` and their parameters are printed with the table.
+from a seeded generator; every velocity term sees the same trials (paired). Two conditions,
+labelled apart: the paper's formula as written (instantaneous follower speed) and acef's
+defaults (speed peak-hold and the tuned parameters). Each trial also runs once with the
+feedback off: the reference that the leader-only jerk anomaly is measured against.
+
+Metrics are defined in `acef.metrics.stability` and `acef.metrics.cue`, their parameters are
+printed with the table, and the ranking of the terms is recomputed under other values of
+each metric's parameter (HF cutoff, anomaly k, jerk window) to show how much it depends on
+them. With one trial the spread is unknown: null in JSON, never ± 0.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from acef.feedback.factor import VELOCITY_TERMS
 from acef.feedback.spring import FeedbackConfig
-from acef.metrics.tasks import mean_sd
+from acef.metrics.cue import CueParams, cue_report
+from acef.metrics.stability import (
+    high_frequency_energy_ratio,
+    leader_only_jerk_anomaly,
+    max_local_jerk,
+    stability_report,
+)
+from acef.metrics.tasks import bootstrap_mean_interval
 from acef.operator.hand import HandImpedance
 from acef.robots.registry import get_spec
 from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, build_sim_teleop
-from acef.sim.demo import summarise
-from acef.sim.runlog import run_scenario
+from acef.sim.runlog import RunLog, run_scenario
 
 # Table I of the paper: term -> (HF energy ratio, max local jerk, leader-only jerk anomaly %,
 # feedback correlation). Units of the jerk are not stated there.
@@ -29,13 +42,32 @@ PAPER_TABLE_I = {
     "exp": (0.211, 0.00273, 4.59, 0.686),
     "tanh": (0.131, 0.00139, 0.81, 0.662),
 }
+TERMS = ("abs", "v2", "exp", "tanh")
+# key, title, better, digits; the first four are Table I's columns in its order
 METRICS = (
-    ("hf_energy_ratio", "High Freq. Energy Ratio", "min"),
-    ("max_local_jerk_m_s3", "Max Local Jerk", "min"),
-    ("leader_only_jerk_anomaly_pct", "Leader-only Jerk Anomaly (%)", "min"),
-    ("feedback_correlation", "Feedback Correlation", "max"),
+    ("hf_energy_ratio", "High Freq. Energy Ratio", "min", 3),
+    ("max_local_jerk_m_s3", "Max Local Jerk (m/s³)", "min", 3),
+    ("leader_only_jerk_anomaly_pct", "Leader-only Jerk Anomaly (%)", "min", 2),
+    ("feedback_correlation", "Feedback Correlation (of magnitudes)", "max", 3),
+    ("signed_r", "Signed r (pooled)", "max", 3),
+    ("onset_ms", "Onset median (ms)", "min", 0),
+    ("in_contact_r", "In-contact r", "max", 2),
+    ("free_motion_rms_N", "Free-motion rms (N)", "min", 2),
 )
 TERM_LABELS = {"abs": "\\|v\\|", "v2": "v²", "exp": "exp(v)", "tanh": "tanh(v)"}  # md-escaped
+CONDITIONS = {
+    "paper": ("The paper's formula as written: instantaneous follower speed, no peak-hold "
+              "(alpha, K, D, v_ref and the cap are acef's: the paper gives none)",
+              {"speed_hold_s": 0.0}),
+    "acef": ("acef's defaults (speed peak-hold and the tuned parameters)", {}),
+}
+# Each metric's parameter and the values its ranking is recomputed under.
+SENSITIVITY = {
+    "hf_energy_ratio": ("cutoff_hz", (2.0, 5.0, 10.0)),
+    "leader_only_jerk_anomaly_pct": ("k", (3.0, 5.0, 8.0)),
+    "max_local_jerk_m_s3": ("jerk_window_s", (0.05, 0.1, 0.2)),
+}
+DEFAULTS = {"cutoff_hz": 10.0, "k": 5.0, "jerk_window_s": 0.1}
 
 
 @dataclass(frozen=True)
@@ -88,81 +120,200 @@ def session_plan(trial: Trial) -> Plan:
     return plan
 
 
-def run_trial(robot: str, term: str, trial: Trial) -> dict:
-    spec = get_spec(robot)
-    config = FeedbackConfig(velocity_term=term)
+def run_session(robot: str, config: FeedbackConfig, trial: Trial) -> tuple[RunLog, float]:
+    """One trial under one feedback configuration; the log and its sample rate."""
     system = build_sim_teleop(
-        spec, ScriptedPlan(session_plan(trial)), feedback=config,
+        get_spec(robot), ScriptedPlan(session_plan(trial)), feedback=config,
         hand=HandImpedance(trial.stiffness, trial.damping), seed=trial.seed,
     )
-    log, wall = run_scenario(system, system.duration)
-    summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
-    return summary["stability"]
+    log, _ = run_scenario(system, system.duration)
+    return log, 1.0 / system.loop.dt
+
+
+def run_metrics(log: RunLog, reference: RunLog, fs: float, config: FeedbackConfig) -> dict:
+    """Table I's figures and the cue's for one run, plus each sensitivity variant."""
+    contact = log.sensed_contact(fs)
+    stability = stability_report(fs, log.tip, log.ee, log.rendered_force, contact,
+                                 reference=(reference.tip, reference.ee))
+    cue = cue_report(log.rendered_force, contact, fs, CueParams(cap=config.max_force))
+    onset = cue["timing"]["onset"]["median_s"]
+    variants = {
+        "hf_energy_ratio": [high_frequency_energy_ratio(log.rendered_force, fs, c)
+                            for c in SENSITIVITY["hf_energy_ratio"][1]],
+        "leader_only_jerk_anomaly_pct": [
+            leader_only_jerk_anomaly(log.tip, log.ee, reference.tip, reference.ee, fs, k)
+            for k in SENSITIVITY["leader_only_jerk_anomaly_pct"][1]],
+        "max_local_jerk_m_s3": [max_local_jerk(log.tip, fs, w)
+                                for w in SENSITIVITY["max_local_jerk_m_s3"][1]],
+    }
+    return {
+        **{key: stability[key] for key, *_ in METRICS[:4]},
+        "signed_r": cue["signed_correlation"]["r_pooled"],
+        "onset_ms": None if onset is None else 1e3 * onset,
+        "in_contact_r": cue["fidelity"]["r"],
+        "free_motion_rms_N": cue["free_motion"]["rms_N"],
+        "variants": variants,
+        "params": stability["params"],
+        "cue_params": cue["params"],
+    }
+
+
+def cell(values: list[float | None]) -> dict[str, Any]:
+    """Mean and sample sd over trials; sd is None with fewer than two (spread unknown)."""
+    seen = [v for v in values if v is not None]
+    return {
+        "mean": float(np.mean(seen)) if seen else None,
+        "sd": float(np.std(seen, ddof=1)) if len(seen) > 1 else None,
+        "n": len(seen),
+    }
+
+
+def config_for(condition: str, term: str) -> FeedbackConfig:
+    return FeedbackConfig(velocity_term=term, **CONDITIONS[condition][1])
 
 
 def run_ablation(robot: str = "panda", trials: int = 3, seed: int = 0) -> dict:
     drawn = draw_trials(trials, seed)
-    results: dict[str, list[dict]] = {term: [] for term in VELOCITY_TERMS}
+    rows: dict[str, dict[str, list[dict]]] = {c: {t: [] for t in TERMS} for c in CONDITIONS}
     for trial in drawn:
-        for term in VELOCITY_TERMS:
-            results[term].append(run_trial(robot, term, trial))
-    table = {
-        term: {key: mean_sd([r[key] for r in rows]) for key, _, _ in METRICS}
-        for term, rows in results.items()
+        reference, _ = run_session(robot, FeedbackConfig(enabled=False), trial)
+        for condition in CONDITIONS:
+            for term in TERMS:
+                config = config_for(condition, term)
+                log, fs = run_session(robot, config, trial)
+                rows[condition][term].append(run_metrics(log, reference, fs, config))
+    tables = {
+        c: {t: {key: cell([r[key] for r in runs]) for key, *_ in METRICS}
+            for t, runs in by_term.items()}
+        for c, by_term in rows.items()
     }
+    first = rows["acef"][TERMS[0]][0]
     return {
         "robot": robot,
         "trials": trials,
         "seed": seed,
-        "table": {
-            term: {key: {"mean": m, "sd": s} for key, (m, s) in row.items()}
-            for term, row in table.items()
-        },
-        "agreement": agreement(table),
-        "params": results["v2"][0]["params"] if results["v2"] else {},
+        "conditions": {c: {"label": label, "feedback": config_for(c, "v2").__dict__}
+                       for c, (label, _) in CONDITIONS.items()},
+        "tables": tables,
+        "agreement": {c: agreement(rows[c]) for c in CONDITIONS},
+        "sensitivity": sensitivity(rows),
+        "params": first["params"],
+        "cue_params": first["cue_params"],
         "trial_parameters": [t.__dict__ for t in drawn],
+        "per_trial": {c: {t: [{k: v for k, v in r.items() if k not in ("params", "cue_params")}
+                              for r in runs] for t, runs in by_term.items()}
+                      for c, by_term in rows.items()},
     }
 
 
-def agreement(table: dict[str, dict[str, tuple[float, float]]]) -> dict[str, dict]:
-    """Per metric: the best term in the paper and here, and whether they agree."""
+def _ranking(means: dict[str, float | None], better: str) -> list[str]:
+    """Terms best first; a term without a value ranks last."""
+    sign = 1.0 if better == "min" else -1.0
+    return sorted(means, key=lambda t: np.inf if means[t] is None else sign * means[t])
+
+
+def agreement(by_term: dict[str, list[dict]]) -> dict[str, dict]:
+    """Per Table-I metric: the best term here and in the paper, and a verdict from the paired
+    difference between them (same trials): agrees when the paper's best is best here and its
+    lead over the runner-up has an interval that excludes zero; disagrees when another term
+    beats it with such an interval; else inconclusive (always so with one trial)."""
     out = {}
-    for i, (key, _, sense) in enumerate(METRICS):
-        pick = min if sense == "min" else max
-        ours = pick(table, key=lambda t: table[t][key][0])
-        paper = pick(PAPER_TABLE_I, key=lambda t: PAPER_TABLE_I[t][i])
-        out[key] = {"best_here": ours, "best_in_paper": paper, "agrees": ours == paper}
+    for i, (key, _, better, _) in enumerate(METRICS[:4]):
+        means = {t: cell([r[key] for r in runs])["mean"] for t, runs in by_term.items()}
+        order = _ranking(means, better)
+        paper_best = _ranking({t: v[i] for t, v in PAPER_TABLE_I.items()}, better)[0]
+        rival = order[1] if order[0] == paper_best else order[0]
+        sign = 1.0 if better == "min" else -1.0
+        diffs = [sign * (b[key] - a[key]) for a, b in zip(by_term[paper_best], by_term[rival],
+                                                          strict=True)
+                 if a[key] is not None and b[key] is not None]  # > 0: the paper's best is better
+        interval = bootstrap_mean_interval(diffs)
+        if interval is None or interval[0] <= 0.0 <= interval[1]:
+            verdict = "inconclusive"
+        else:
+            verdict = "agrees" if interval[0] > 0.0 else "disagrees"
+        out[key] = {"best_here": order[0], "best_in_paper": paper_best, "versus": rival,
+                    "paired_difference_interval": interval, "verdict": verdict}
     return out
 
 
+def sensitivity(rows: dict[str, dict[str, list[dict]]]) -> dict[str, dict]:
+    """Per metric: the ranking of the terms under each value of its parameter, per condition,
+    and whether the best term (and the whole order) stays the same."""
+    out = {}
+    better = {key: b for key, _, b, _ in METRICS}
+    for key, (param, values) in SENSITIVITY.items():
+        per_condition = {}
+        for condition, by_term in rows.items():
+            orders = {
+                str(v): _ranking({t: float(np.mean([r["variants"][key][j] for r in runs]))
+                                  for t, runs in by_term.items()}, better[key])
+                for j, v in enumerate(values)
+            }
+            ranked = list(orders.values())
+            per_condition[condition] = {
+                "rankings": orders,
+                "same_best": len({o[0] for o in ranked}) == 1,
+                "same_order": all(o == ranked[0] for o in ranked),
+            }
+        out[key] = {"parameter": param, "values": list(values),
+                    "default": DEFAULTS[param], **per_condition}
+    return out
+
+
+def _fmt(c: dict, digits: int) -> str:
+    if c["mean"] is None:
+        return "—"
+    mean = f"{c['mean']:.{digits}f}" if abs(c["mean"]) >= 10 ** -digits or c["mean"] == 0 \
+        else f"{c['mean']:.2g}"
+    return mean if c["sd"] is None else f"{mean} ± {c['sd']:.{max(digits, 1)}g}"
+
+
 def format_markdown(result: dict) -> str:
+    spread = ("mean ± sd over operators" if result["trials"] > 1
+              else "one operator, so the spread is unknown (null in --json)")
     lines = [
-        f"Ablation on {result['robot']}, {result['trials']} simulated operators (seed "
-        f"{result['seed']}); ours: mean ± sd, paper's Table I in brackets.",
-        "",
-        "| Feedback param | " + " | ".join(title for _, title, _ in METRICS) + " |",
-        "|---" * (len(METRICS) + 1) + "|",
+        f"Ablation on {result['robot']}, {result['trials']} simulated operator(s) (seed "
+        f"{result['seed']}), the same operators for every term; {spread}; the paper's Table I "
+        "in brackets. The anomaly is against a feedback-free run of the same motion.",
     ]
-    for term in ("abs", "v2", "exp", "tanh"):
-        cells = []
-        for i, (key, _, _) in enumerate(METRICS):
-            cell = result["table"][term][key]
-            sd = cell["sd"] if np.isfinite(cell["sd"]) else 0.0
-            cells.append(f"{cell['mean']:.3g} ± {sd:.2g} [{PAPER_TABLE_I[term][i]:g}]")
-        lines.append(f"| {TERM_LABELS[term]} | " + " | ".join(cells) + " |")
-    lines.append("")
-    for key, title, _ in METRICS:
-        a = result["agreement"][key]
-        verdict = "agrees with" if a["agrees"] else "DISAGREES with"
-        lines.append(
-            f"- {title}: best here {TERM_LABELS[a['best_here']]}, paper "
-            f"{TERM_LABELS[a['best_in_paper']]} — the simulation {verdict} the paper."
-        )
+    titles = [title for _, title, _, _ in METRICS]
+    for condition, (label, _) in CONDITIONS.items():
+        lines += ["", f"**{label}**", "",
+                  "| Feedback param | " + " | ".join(titles) + " |",
+                  "|---" * (len(METRICS) + 1) + "|"]
+        table = result["tables"][condition]
+        for term in TERMS:
+            cells = [_fmt(table[term][key], digits)
+                     + (f" [{PAPER_TABLE_I[term][i]:g}]" if i < 4 else "")
+                     for i, (key, _, _, digits) in enumerate(METRICS)]
+            lines.append(f"| {TERM_LABELS[term]} | " + " | ".join(cells) + " |")
+        lines.append("")
+        for key, title, _, _ in METRICS[:4]:
+            a = result["agreement"][condition][key]
+            interval = a["paired_difference_interval"]
+            why = ("one trial, no interval" if interval is None else
+                   f"paired difference {TERM_LABELS[a['best_in_paper']]} vs "
+                   f"{TERM_LABELS[a['versus']]}, 95 % interval [{interval[0]:.3g}, "
+                   f"{interval[1]:.3g}]")
+            lines.append(f"- {title}: best here {TERM_LABELS[a['best_here']]}, paper "
+                         f"{TERM_LABELS[a['best_in_paper']]} — {a['verdict']} ({why}).")
+    lines += ["", "Ranking sensitivity (best first; each metric recomputed at other values of "
+              "its parameter):"]
+    for key, s in result["sensitivity"].items():
+        title = next(t for k, t, _, _ in METRICS if k == key)
+        for condition in CONDITIONS:
+            c = s[condition]
+            ranks = "; ".join(f"{s['parameter']}={v}: "
+                              + " > ".join(TERM_LABELS[t] for t in order)
+                              for v, order in c["rankings"].items())
+            stable = ("order unchanged" if c["same_order"] else
+                      "best unchanged, order changes" if c["same_best"] else "BEST CHANGES")
+            lines.append(f"- {title}, {condition}: {ranks} — {stable}")
     p = result["params"]
-    lines.append("")
-    lines.append(
-        "Parameters: " + ", ".join(f"{k}={v}" for k, v in p.items())
-        + "; jerk in m/s³ (the paper's unit is not stated); correlation against the true contact"
-        " force averaged over 20 ms."
-    )
+    cue = result["cue_params"]
+    lines += ["", "Parameters: " + ", ".join(f"{k}={v}" for k, v in p.items())
+              + "; cue: " + ", ".join(f"{k}={v}" for k, v in cue.items())
+              + "; jerk in m/s³ (the paper's unit is not stated); the true contact force is "
+              "averaged over 20 ms."]
     return "\n".join(lines)

@@ -127,28 +127,37 @@ def robust_threshold(values: FloatArray, k: float) -> float:
 def leader_only_jerk_anomaly(
     leader_pos: ArrayLike,
     follower_pos: ArrayLike,
+    leader_ref: ArrayLike,
+    follower_ref: ArrayLike,
     fs: float,
     k: float = 5.0,
     smooth_window_s: float | None = None,
     coincidence_s: float = 0.02,
 ) -> float:
-    """Percent of samples where the leader's jerk is anomalous and the follower's is not.
+    """Percent of samples where the feedback made the leader jerk and not the follower.
 
-    Anomalous means above that signal's own median + k·MAD (:func:`robust_threshold`), so the
-    leader and follower may be in different frames and scales. A jerk the follower shares was
-    caused by the task (an impact); one only the leader shows was made by the haptic renderer.
-    A follower anomaly within ±``coincidence_s`` counts as shared, because the follower lags
-    the leader by its tracking delay; 0 demands the same sample. Both positions must be logged
-    at the same rate and length. The denominator is the number of jerk samples.
+    Measured against a feedback-free reference run of the same scripted motion (same seed,
+    same person): the jerk the feedback *added* is the jerk of the difference of the two
+    paths, |d³(p − p_ref)/dt³|, and it is anomalous above the jerk the motion itself
+    produces, median + k·MAD of the reference's |d³p_ref/dt³| (:func:`robust_threshold`).
+    Leader-only: the leader's added jerk is anomalous while the follower's (same rule,
+    against its own reference) is not within ±``coincidence_s``. A jerk the follower shares
+    was caused by the task (an impact); one only the leader shows was made by the renderer.
+    Runs identical to their reference give exactly 0, whatever the motion. All four paths
+    must be logged at the same rate and length; the denominator is the number of jerk samples.
     """
-    jl = jerk_magnitude(leader_pos, fs, smooth_window_s)
-    jf = jerk_magnitude(follower_pos, fs, smooth_window_s)
-    _same_length(jl, jf)
-    leader_bad = jl > robust_threshold(jl, k)
-    follower_bad = jf > robust_threshold(jf, k)
+    added = {}
+    for name, run, ref in (("leader", leader_pos, leader_ref),
+                           ("follower", follower_pos, follower_ref)):
+        p, r = _as_2d(run, f"{name}_pos"), _as_2d(ref, f"{name}_ref")
+        if p.shape != r.shape:
+            raise ValueError(f"{name} run {p.shape} and reference {r.shape} must match")
+        jerk_ref = jerk_magnitude(r, fs, smooth_window_s)
+        added[name] = jerk_magnitude(p - r, fs, smooth_window_s) > robust_threshold(jerk_ref, k)
+    _same_length(added["leader"], added["follower"])
     reach = max(0, _samples(coincidence_s, fs))
-    follower_near = maximum_filter1d(follower_bad.astype(np.uint8), size=2 * reach + 1) > 0
-    return 100.0 * float(np.mean(leader_bad & ~follower_near))
+    follower_near = maximum_filter1d(added["follower"].astype(np.uint8), size=2 * reach + 1) > 0
+    return 100.0 * float(np.mean(added["leader"] & ~follower_near))
 
 
 def _pearson(x: FloatArray, y: FloatArray) -> float:
@@ -250,13 +259,14 @@ def stability_report(
     true_force: ArrayLike,
     leader_vel: ArrayLike | None = None,
     *,
+    reference: tuple[ArrayLike, ArrayLike] | None = None,
     cutoff_hz: float = 10.0,
     nperseg: int | None = None,
     jerk_window_s: float = 0.1,
     smooth_window_s: float | None = None,
     k: float = 5.0,
     coincidence_s: float = 0.02,
-    max_lag_s: float = 0.05,
+    max_lag_s: float = 0.5,
 ) -> dict[str, Any]:
     """Table-I figures plus the passivity observer for one logged run, with the parameters used.
 
@@ -264,8 +274,12 @@ def stability_report(
     (N, 3), the force rendered on the leader (N, 3), and the true contact force at the follower
     ((N,) or (N, 3)). The HF ratio is of the rendered force, jerk figures are of the leader EE,
     passivity uses −rendered force with ``leader_vel`` (central differences of ``leader_pos``
-    when omitted). Metrics are flat numeric fields so runs aggregate with ``summarise_trials``;
-    ``params`` holds every setting, resolved, for printing beside them.
+    when omitted). The leader-only jerk anomaly needs ``reference``, the (leader, follower)
+    EE paths of a feedback-free run of the same motion; without one it is None. The lag
+    search for the correlation reaches ``max_lag_s``; ``feedback_lag_at_bound`` says the best
+    lag sat on that bound (the true one lies beyond it). Metrics are flat numeric fields so
+    runs aggregate with ``summarise_trials``; ``params`` holds every setting, resolved, for
+    printing beside them.
     """
     lp = _as_2d(leader_pos, "leader_pos")
     rf = _as_2d(rendered_force, "rendered_force")
@@ -275,11 +289,12 @@ def stability_report(
     return {
         "hf_energy_ratio": high_frequency_energy_ratio(rf, fs, cutoff_hz, nperseg),
         "max_local_jerk_m_s3": max_local_jerk(lp, fs, jerk_window_s, smooth_window_s),
-        "leader_only_jerk_anomaly_pct": leader_only_jerk_anomaly(
-            lp, follower_pos, fs, k, smooth_window_s, coincidence_s
+        "leader_only_jerk_anomaly_pct": None if reference is None else leader_only_jerk_anomaly(
+            lp, follower_pos, *reference, fs, k, smooth_window_s, coincidence_s
         ),
         "feedback_correlation": r,
         "feedback_lag_s": lag_s,
+        "feedback_lag_at_bound": lag_s >= max_lag_s - 0.5 / fs,
         **{f"passivity_{key}": value for key, value in passivity.items()},
         "params": {
             "fs": fs,
@@ -292,5 +307,7 @@ def stability_report(
             "coincidence_s": coincidence_s,
             "max_lag_s": max_lag_s,
             "correlation_on": "magnitudes of (N, d) inputs",
+            "anomaly_against": "feedback-free reference run" if reference is not None
+            else None,
         },
     }

@@ -120,3 +120,19 @@ def summarise_trials(trials: Sequence[Mapping[str, object]]) -> dict[str, dict[s
         mean, sd = mean_sd(values)
         summary[key] = {"mean": mean, "sd": sd, "n": float(len(values))}
     return summary
+
+
+def bootstrap_mean_interval(
+    values: ArrayLike, level: float = 0.95, resamples: int = 4000, seed: int = 0
+) -> tuple[float, float] | None:
+    """Percentile-bootstrap interval of the mean (seeded, so a table reproduces).
+
+    For paired differences between two conditions this is the interval of the difference.
+    Fewer than two values have no spread to resample: None, never a zero-width interval.
+    """
+    a = np.asarray(values, dtype=float).ravel()
+    if a.size < 2:
+        return None
+    means = np.random.default_rng(seed).choice(a, size=(resamples, a.size)).mean(axis=1)
+    tail = 50.0 * (1.0 - level)
+    return float(np.percentile(means, tail)), float(np.percentile(means, 100.0 - tail))
