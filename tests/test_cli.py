@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import inspect
 import json
 import subprocess
@@ -12,6 +13,7 @@ import pytest
 
 from acef.cli.main import build_parser, run_verb
 from acef.errors import InputError, NonFiniteError
+from acef.feedback import FeedbackConfig
 from acef.robots import builtin_robots
 
 
@@ -53,14 +55,31 @@ def test_demo_writes_summary_and_plot(tmp_path):
     result = acef("demo", "--seconds", "5", "--out", str(tmp_path), "--velocity-term", "abs")
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
-    for key in ("feedback_correlation", "contact_feedback_mean_N", "free_motion_feedback_rms_N",
-                "tracking_error_mm_p95", "tick_us_median", "tick_us_p99", "realtime_factor",
-                "robot", "velocity_term", "feedback"):
+    for key in ("cue", "targets", "contact_feedback_mean_N", "tracking_error_mm_p95",
+                "tick_us_median", "tick_us_p99", "realtime_factor", "robot", "velocity_term",
+                "feedback", "params"):
         assert key in summary
+    for key in ("signed_correlation", "timing", "fidelity", "free_motion", "lag", "weight",
+                "params"):
+        assert key in summary["cue"]
     assert summary["velocity_term"] == "abs" and summary["robot"] == "panda"
+    assert summary["params"]["alpha"] == FeedbackConfig().alpha  # parameters echoed
     assert summary["contact_feedback_mean_N"] > 0.5
     assert (tmp_path / "demo.png").stat().st_size > 10_000
-    assert "feedback correlation" in result.stdout
+    assert "cue direction" in result.stdout and "onset median" in result.stdout
+
+
+def test_bench_feedback_json_echoes_its_parameters():
+    result = acef("bench", "feedback", "--seconds", "5", "--json")
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out["setup"]["feedback"] == dataclasses.asdict(FeedbackConfig())
+    for scenario in ("demo", "press_hold_release"):
+        assert out[scenario]["params"]["cap"] == FeedbackConfig().max_force
+        assert set(out["targets"][scenario]) >= {"onset_median_s", "free_motion_rms_N"}
+    assert out["payloads"]["masses_kg"] == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    assert {"delta_ee", "joint_statics"} <= set(
+        out["press_hold_release"]["estimator_ceiling"])
 
 
 def test_record_info_export_replay(tmp_path):

@@ -72,10 +72,10 @@ def test_ablation_runs_both_conditions_beside_the_paper(one_trial):
             assert -1.0 <= row["feedback_correlation"]["mean"] <= 1.0
             assert row["hf_energy_ratio"]["sd"] is None  # one trial
     assert result["conditions"]["paper"]["feedback"]["speed_hold_s"] == 0.0
-    assert result["conditions"]["acef"]["feedback"]["speed_hold_s"] > 0.0
+    assert result["conditions"]["before"]["feedback"]["speed_hold_s"] > 0.0
     text = format_markdown(result)
     assert "[0.758]" in text and "Parameters:" in text and "± 0" not in text
-    assert "instantaneous follower speed" in text and "acef's defaults" in text
+    assert "instantaneous follower speed" in text and "before the cue study" in text
     assert text.count("inconclusive (one trial") == 4 * len(CONDITIONS)
     json.dumps(result, allow_nan=False)  # null, never NaN
 

@@ -43,19 +43,24 @@ def test_blocked_follower_pushes_the_leader_back_up():
     np.testing.assert_allclose(state.delta_ee, [0.0, 0.0, -0.02])
     # mapped back: -0.02 / scale 2 = -0.01 on the leader; virtual target 1 cm above the tip
     np.testing.assert_allclose(state.virtual_target, [0.1, 0.0, 0.21])
-    assert state.factor == pytest.approx(2.0)
+    assert state.factor == pytest.approx(20.0)  # sqrt(1e6) · 0.02
     np.testing.assert_allclose(state.force, [0.0, 0.0, 150.0 * 0.01], atol=1e-12)
 
 
-def test_small_lag_gives_a_quadratically_small_force_and_large_is_saturated():
+def _force_at(spring: VirtualSpring, lag: float) -> np.ndarray:
+    return spring.update(np.array([0.0, 0.0, -lag]), np.zeros(3), np.zeros(3), np.zeros(3),
+                         np.zeros(3), 0.001).force
+
+
+def test_the_cue_is_linear_in_the_error_from_a_millimetre_and_saturates():
+    """Below 1/sqrt(alpha) = 1 mm the force grows with the square of the lag (the factor is
+    still below 1), above it linearly with K, and it is capped at max_force."""
     spring = _spring()
-    tip = np.zeros(3)
-    small = spring.update(np.array([0.0, 0.0, -0.002]), np.zeros(3), np.zeros(3), tip,
-                          np.zeros(3), 0.001).force[2]
-    large = spring.update(np.array([0.0, 0.0, -0.5]), np.zeros(3), np.zeros(3), tip,
-                          np.zeros(3), 0.001).force
-    assert small == pytest.approx(150.0 * 0.2 * 0.001)  # K · f · offset, f = 0.2
-    assert np.linalg.norm(large) == pytest.approx(4.0)
+    # K · f · offset on the leader (scale 2): f = 0.5 at 0.5 mm, then f >= 1
+    assert _force_at(spring, 0.0005)[2] == pytest.approx(150.0 * 0.5 * 0.00025)
+    linear = [_force_at(spring, lag)[2] for lag in (0.002, 0.004, 0.008)]
+    np.testing.assert_allclose(linear, [150.0 * lag / 2 for lag in (0.002, 0.004, 0.008)])
+    assert np.linalg.norm(_force_at(spring, 0.5)) == pytest.approx(4.0)
 
 
 def test_disabled_feedback_renders_nothing_but_still_reports_the_error():
@@ -67,7 +72,7 @@ def test_disabled_feedback_renders_nothing_but_still_reports_the_error():
 
 
 def test_held_speed_keeps_regulating_through_a_turning_point():
-    held = VirtualSpring(FeedbackConfig(), WorkspaceMap())
+    held = VirtualSpring(FeedbackConfig(speed_hold_s=0.15), WorkspaceMap())
     instant = VirtualSpring(FeedbackConfig(speed_hold_s=0.0), WorkspaceMap())
     lag = np.array([0.0, 0.03, 0.0])
     for spring in (held, instant):

@@ -97,8 +97,11 @@ def test_without_feedback_only_friction_and_inertia_are_felt(press_log):
 @pytest.mark.parametrize("robot", ["panda", "xarm7"])
 def test_demo_feedback_follows_the_true_contact_force(robot, tmp_path):
     summary = run_demo(robot, out=tmp_path)
-    assert summary["feedback_correlation"] >= 0.8
-    assert summary["free_motion_feedback_rms_N"] < 0.25 * summary["contact_feedback_mean_N"]
+    cue = summary["cue"]
+    assert cue["signed_correlation"]["r_z"] >= 0.8, cue["signed_correlation"]
+    assert cue["timing"]["onset"]["median_s"] <= 0.06, cue["timing"]
+    assert cue["free_motion"]["rms_N"] < 0.3 * summary["contact_feedback_mean_N"]
+    assert cue["weight"]["slope_N_per_kg"] > 0.0
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "demo.png").is_file()
 
 

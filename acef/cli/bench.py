@@ -20,6 +20,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
                        help="bus: emulated USB latency timer (1 ms: a tuned FTDI adapter)")
     bench.add_argument("--emulator", choices=["thread", "process"], default="thread",
                        help="bus: run the emulator in a thread or its own process")
+    bench.add_argument("--study", action="store_true",
+                       help="feedback: the parameter study (minutes) instead of one evaluation")
     add_json(bench)
     bench.set_defaults(run=lambda args: BENCHES[args.what][1](args))
 
@@ -67,8 +69,36 @@ def _tick(args: argparse.Namespace) -> int:
     return 0
 
 
+def _feedback(args: argparse.Namespace) -> int:
+    from acef.experiments import cue_study
+    from acef.sim.cue import CueSetup, format_cue, format_targets
+
+    setup = CueSetup(args.robot or "panda")
+    if args.study:
+        study = cue_study.run_study(setup.robot, setup)
+        print_json(study) if args.json else print(cue_study.format_markdown(study))
+        return 0
+    result = cue_study.evaluate(setup, ceiling=True, demo_seconds=args.seconds)
+    if args.json:
+        print_json(result)
+        return 0
+    print(f"force cue on {setup.robot}: " + ", ".join(
+        f"{k}={v}" for k, v in result["setup"]["feedback"].items()))
+    for name in ("demo", "press_hold_release"):
+        report = result[name]
+        print(f"{name}:")
+        print("\n".join(format_cue(report, result["payloads"] if name == "demo" else None)))
+        print(f"  passivity observer: min energy {report['passivity']['min_energy_J']:.2g} J")
+        print(format_targets(result["targets"][name]))
+    stage = result["demo"]["stages"]["feedback"]
+    print(f"feedback stage: median {stage['median_us']:.1f} µs, p99 {stage['p99_us']:.1f} µs")
+    return 0
+
+
 BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "ik": ("augmented IK vs plain mink", _ik),
     "bus": ("Dynamixel loop rate through the emulator", _bus),
     "tick": ("the teleop loop's stages on the demo", _tick),
+    "feedback": ("the force cue on the demo, press-hold-release and payloads (--study: "
+                 "the parameter study)", _feedback),
 }

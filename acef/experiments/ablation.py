@@ -3,8 +3,9 @@
 Each trial is a contact-rich session by a simulated operator (approach, press, drag, lift,
 fast free motion) whose hand impedance, timing, press depth and motion amplitude are drawn
 from a seeded generator; every velocity term sees the same trials (paired). Two conditions,
-labelled apart: the paper's formula as written (instantaneous follower speed) and acef's
-defaults (speed peak-hold and the tuned parameters). Each trial also runs once with the
+labelled apart: the paper's formula as written (instantaneous follower speed), which acef's
+defaults follow since the cue study, and acef's defaults before it (a speed peak-hold and
+other parameters). Each trial also runs once with the
 feedback off: the reference that the leader-only jerk anomaly is measured against.
 
 Metrics are defined in `acef.metrics.stability` and `acef.metrics.cue`, their parameters are
@@ -20,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from acef.experiments.cue_study import PREVIOUS
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.cue import CueParams, cue_report
 from acef.metrics.stability import (
@@ -56,10 +58,11 @@ METRICS = (
 )
 TERM_LABELS = {"abs": "\\|v\\|", "v2": "v²", "exp": "exp(v)", "tanh": "tanh(v)"}  # md-escaped
 CONDITIONS = {
-    "paper": ("The paper's formula as written: instantaneous follower speed, no peak-hold "
-              "(alpha, K, D, v_ref and the cap are acef's: the paper gives none)",
-              {"speed_hold_s": 0.0}),
-    "acef": ("acef's defaults (speed peak-hold and the tuned parameters)", {}),
+    "paper": ("The paper's formula as written: instantaneous follower speed, no peak-hold; "
+              "these are acef's defaults since the cue study (alpha, K, D, v_ref and the cap "
+              "are acef's: the paper gives none)", {"speed_hold_s": 0.0}),
+    "before": ("acef's defaults before the cue study: 150 ms speed peak-hold, alpha = 1e4, "
+               "v_ref = 0.02 m/s, D = 4", PREVIOUS),
 }
 # Each metric's parameter and the values its ranking is recomputed under.
 SENSITIVITY = {
@@ -187,7 +190,7 @@ def run_ablation(robot: str = "panda", trials: int = 3, seed: int = 0) -> dict:
             for t, runs in by_term.items()}
         for c, by_term in rows.items()
     }
-    first = rows["acef"][TERMS[0]][0]
+    first = rows["paper"][TERMS[0]][0]
     return {
         "robot": robot,
         "trials": trials,

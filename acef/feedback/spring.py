@@ -7,13 +7,17 @@ towards it by a spring whose stiffness and damping grow with the feedback factor
     F = K(f)·(x_virtual − x_tip) − D(f)·ẋ_tip,   K(f) = K·min(f, 1),   D(f) = D·min(f, 1)
 
 A spring towards the follower, not a raw wrench, so impulses do not become torque spikes; and
-a factor that is small for the small lags of free motion and large in contact, so free motion
-feels free and contact feels firm.
+a factor that is small for the lags of fast free motion and large in contact (where the
+follower stops), so free motion feels free and contact feels firm.
 
-The speed in the factor is the follower's Cartesian speed held by a decaying peak detector
-(`speed_hold_s`): at the turning points of a fast back-and-forth the instantaneous speed
-passes through zero while the lag is largest, which the paper's formula would render as a
-jolt. `speed_hold_s = 0` gives the paper's instantaneous speed.
+The defaults come from the cue study (`acef bench feedback --study`, README "Force
+feedback"): α = 10⁶ m⁻² makes the factor reach 1 at 1 mm of error at rest, so the cue is
+linear in the error almost from the first touch instead of growing with its square (the old
+α = 10⁴ needed 1 cm: ~100 ms of onset); v_ref = 2 mm/s then keeps fast free motion as light
+as before; D = 8 N·s/m keeps the passivity observer positive through press-and-release
+cycles. The speed is the follower's instantaneous speed, as in the paper: the optional
+decaying peak detector (`speed_hold_s` > 0) softens turning points of a fast back-and-forth
+but holds the approach speed into the contact, delaying the cue by about as long.
 """
 
 from __future__ import annotations
@@ -34,13 +38,13 @@ class FeedbackConfig:
 
     enabled: bool = True
     velocity_term: str = "v2"
-    alpha: float = 1.0 / 0.01**2
-    v_ref: float = 0.02
+    alpha: float = 1.0 / 0.001**2
+    v_ref: float = 0.002
     offset_scale: float = 1.0
     stiffness: float = 150.0
-    damping: float = 4.0
+    damping: float = 8.0
     max_force: float = 4.0
-    speed_hold_s: float = 0.15
+    speed_hold_s: float = 0.0
 
     def __post_init__(self) -> None:
         velocity_term(self.velocity_term)

@@ -1,8 +1,9 @@
 """Scenarios that measure the force cue: press-hold-release and payload holding.
 
 Press-hold-release: the simulated operator lowers the follower onto the table at a given
-approach speed (2–10 cm/s), presses to a depth that gives at most ~40 N, holds, lifts off and
-waits in free air; each press is one contact event for onset, release and proportionality.
+approach speed (2, 5 and 10 cm/s where the hand touches), presses to a depth that gives up to
+~40 N, holds, lifts off and waits in free air; each press is one contact event for onset,
+release and proportionality.
 Payloads: the follower holds still in free air while a load its controller does not know
 hangs on the TCP (0.1–0.6 kg, the stacking task's premise); the rendered vertical force per
 load gives the weight discrimination.
@@ -28,16 +29,21 @@ from acef.metrics.cue import (
     signed_correlation,
     weight_discrimination,
 )
+from acef.metrics.stability import passivity_observer
 from acef.operator.hand import HandImpedance
 from acef.operator.script import min_jerk
 from acef.robots.registry import get_spec
+from acef.robots.scene import TABLE
 from acef.robots.spec import RobotSpec
 from acef.sim.builder import SCALE, Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.sim.follower import SimFollower
 from acef.sim.runlog import RunLog, run_scenario
 
 GRAVITY = 9.81
-# (approach speed at the table surface in m/s, press depth of the target below it in m)
-PRESSES = ((0.02, 0.006), (0.05, 0.010), (0.10, 0.008), (0.05, 0.004), (0.10, 0.012))
+# (approach speed at the surface in m/s, depth of the target below it in m): each speed
+# with a light (~15 N) and a firm (~40 N) press on the Panda
+PRESSES = ((0.02, 0.005), (0.10, 0.010), (0.05, 0.005), (0.02, 0.010), (0.10, 0.005),
+           (0.05, 0.010))
 HOVER = 0.015  # each press starts this far above the table (m)
 PAYLOADS_KG = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 PAYLOAD_HOLD_S = 1.2  # per payload; the mean is taken over its second half
@@ -79,17 +85,38 @@ def crossing_duration(above: float, below: float, speed: float) -> float:
     return length * min_jerk(lo)[1] / speed
 
 
-def press_hold_release_plan(presses: tuple[tuple[float, float], ...] = PRESSES) -> Plan:
+def touch_clearance(spec: RobotSpec) -> float:
+    """How far above the table top the TCP is when the hand first touches it, in the home
+    orientation (the fingertips reach below the TCP): the gap between the table and the
+    nearest geom of the TCP's body or the bodies it carries."""
+    follower = SimFollower(spec)
+    model, data = follower.model, follower.data
+    table = int(model.body_geomadr[model.body(TABLE).id])
+    hand = {int(model.site_bodyid[follower.index.tcp_site])}
+    for body in range(model.nbody):  # parents come before their children
+        if int(model.body_parentid[body]) in hand:
+            hand.add(body)
+    touching = (model.geom_contype | model.geom_conaffinity) > 0
+    geoms = [g for g in range(model.ngeom) if touching[g] and int(model.geom_bodyid[g]) in hand]
+    gap = min(mujoco.mj_geomDistance(model, data, g, table, 1.0, None) for g in geoms)
+    return float(follower.tcp_position()[2] - follower.table_top_in_base - gap)
+
+
+def press_hold_release_plan(presses: tuple[tuple[float, float], ...] = PRESSES,
+                            clearance: float = 0.0) -> Plan:
+    """The presses, with depths and speeds taken at the surface the TCP touches at
+    (`clearance` above the table top: `touch_clearance`)."""
     def plan(home: np.ndarray, table: float) -> RobotWaypoints:
-        c = np.array([home[0], 0.0, table])
+        c = np.array([home[0], 0.0, table + clearance])
         z = np.array([0.0, 0.0, 1.0])
         steps = [(1.0, home, "rest"), (1.2, c + HOVER * z, "hover")]
         for speed, depth in presses:
+            at = f"{speed * 100:g} cm/s"
             steps += [
                 (0.4, c + HOVER * z, "hover"),
-                (crossing_duration(HOVER, depth, speed), c - depth * z, "press"),
-                (0.8, c - depth * z, "hold"),
-                (crossing_duration(depth, HOVER, speed), c + HOVER * z, "release"),
+                (crossing_duration(HOVER, depth, speed), c - depth * z, f"press {at}"),
+                (0.8, c - depth * z, f"hold {at}"),
+                (crossing_duration(depth, HOVER, speed), c + HOVER * z, f"release {at}"),
             ]
         steps.append((0.6, c + HOVER * z, "hover"))
         return [(d, np.asarray(p, dtype=float), label, 1.0) for d, p, label in steps]
@@ -106,15 +133,37 @@ def run_press_hold_release(setup: CueSetup | None = None,
     """The press-hold-release scenario's cue report, with the presses it made (and, with
     `ceiling`, what limits any cue computed from Δee: `estimator_ceiling`)."""
     setup = setup or CueSetup()
-    system = setup.build(press_hold_release_plan(presses))
+    system = setup.build(press_hold_release_plan(presses, touch_clearance(setup.spec())))
     log, _ = run_scenario(system, system.duration)
     fs = 1.0 / system.loop.dt
     report = cue_report(log.rendered_force, log.sensed_contact(fs), fs,
                         cue_params(setup.feedback))
     report["presses"] = [{"approach_m_s": v, "depth_m": d} for v, d in presses]
+    report["onset_by_speed"] = onset_by_speed(report, log.label, fs)
+    report["passivity"] = leader_passivity(log, fs)
     if ceiling:
         report["estimator_ceiling"] = estimator_ceiling(system, log, fs)
     return report
+
+
+def onset_by_speed(report: dict, labels: np.ndarray, fs: float) -> dict[str, float | None]:
+    """Median onset delay of the events that began during each approach speed's presses
+    ("2 cm/s": …); a speed whose events all missed gets None."""
+    by_speed: dict[str, list[float | None]] = {}
+    for (start, _), onset in zip(report["event_times_s"], report["timing"]["onset"]["per_event_s"],
+                                 strict=True):
+        label = str(labels[min(round(start * fs), len(labels) - 1)])
+        speed = label.split(" ", 1)[1] if " " in label else "other"
+        by_speed.setdefault(speed, []).append(onset)
+    return {speed: (float(np.median([d for d in delays if d is not None]))
+                    if any(d is not None for d in delays) else None)
+            for speed, delays in by_speed.items()}
+
+
+def leader_passivity(log: RunLog, fs: float) -> dict[str, float]:
+    """The passivity observer at the leader's handle: the hand's force on the device is
+    minus the rendered force, the port velocity the tip's."""
+    return passivity_observer(-log.rendered_force, np.gradient(log.tip, 1.0 / fs, axis=0), fs)
 
 
 def estimator_ceiling(system: SimTeleop, log: RunLog, fs: float) -> dict:

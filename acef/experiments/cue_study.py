@@ -1,0 +1,200 @@
+"""The force cue's parameter study: what each parameter does to the cue, with the simulated
+operator, and the trade-off the defaults sit on.
+
+One evaluation runs three scenarios with one setup: the demo (press, drag, lift, fast free
+motion), press-hold-release (2–10 cm/s approaches, contact up to ~40 N) and payload holding
+(0.1–0.6 kg). The study varies one parameter at a time from acef's defaults (α, K, D, v_ref,
+the speed peak-hold, the workspace scale, the cap, the follower's gains), adds the previous
+defaults for comparison, and sweeps α × v_ref for the onset / free-motion trade-off curve.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from acef.metrics.cue import cue_report
+from acef.sim.cue import (
+    CueSetup,
+    check_targets,
+    cue_params,
+    leader_passivity,
+    run_payloads,
+    run_press_hold_release,
+    target_values,
+)
+from acef.sim.demo import demo_plan
+from acef.sim.runlog import run_scenario
+
+DEMO_SECONDS = 8.0  # as `make demo`
+# The defaults before the study (main, 2026-12), kept as a row of the table.
+PREVIOUS = {"alpha": 1e4, "v_ref": 0.02, "stiffness": 150.0, "damping": 4.0,
+            "max_force": 4.0, "speed_hold_s": 0.15}
+# parameter -> (column title, values); FeedbackConfig fields and the CueSetup's own
+SWEEPS: dict[str, tuple[str, tuple[float, ...]]] = {
+    "alpha": ("alpha (1/m²)", (1e4, 1e5, 1e6)),
+    "stiffness": ("K (N/m)", (75.0, 150.0, 300.0, 600.0)),
+    "damping": ("D (N·s/m)", (0.0, 4.0, 12.0)),
+    "v_ref": ("v_ref (m/s)", (0.005, 0.02, 0.08)),
+    "speed_hold_s": ("speed hold (s)", (0.0, 0.15, 0.4)),
+    "max_force": ("cap (N)", (2.0, 4.0, 6.0)),
+    "scale": ("workspace scale", (1.0, 1.5, 2.0)),
+    "follower_gain": ("follower gains (x spec Kp)", (0.5, 1.0, 3.0)),
+}
+TRADE_OFF = {"alpha": (1e4, 1e5, 1e6), "v_ref": (0.005, 0.02, 0.08)}
+SETUP_FIELDS = ("scale", "follower_gain")
+
+
+def setup_with(base: CueSetup, **changes: float) -> CueSetup:
+    """`base` with some FeedbackConfig fields or CueSetup fields changed."""
+    own = {k: v for k, v in changes.items() if k in SETUP_FIELDS}
+    cue = {k: v for k, v in changes.items() if k not in SETUP_FIELDS}
+    return dataclasses.replace(base, feedback=dataclasses.replace(base.feedback, **cue), **own)
+
+
+def run_demo_cue(setup: CueSetup, seconds: float = DEMO_SECONDS) -> dict:
+    """The demo scenario's cue report and passivity, for any setup."""
+    system = setup.build(demo_plan(seconds))
+    log, _ = run_scenario(system, system.duration)
+    fs = 1.0 / system.loop.dt
+    report = cue_report(log.rendered_force, log.sensed_contact(fs), fs,
+                        cue_params(setup.feedback))
+    report["passivity"] = leader_passivity(log, fs)
+    report["stages"] = system.loop.telemetry()["stages"]
+    return report
+
+
+def evaluate(setup: CueSetup, ceiling: bool = False, demo_seconds: float = DEMO_SECONDS
+             ) -> dict[str, Any]:
+    """The cue on all three scenarios, with the targets checked on the two with contact."""
+    demo = run_demo_cue(setup, demo_seconds)
+    press = run_press_hold_release(setup, ceiling=ceiling)
+    weight = run_payloads(setup)
+    return {
+        "setup": {"robot": setup.robot, "scale": setup.scale,
+                  "follower_gain": setup.follower_gain, "seed": setup.seed,
+                  "feedback": dataclasses.asdict(setup.feedback),
+                  "demo_seconds": demo_seconds},
+        "demo": demo,
+        "press_hold_release": press,
+        "payloads": weight,
+        "targets": {
+            name: check_targets(target_values(report, weight,
+                                              report["passivity"]["min_energy_J"]))
+            for name, report in (("demo", demo), ("press_hold_release", press))
+        },
+    }
+
+
+def row(label: str, result: dict) -> dict[str, Any]:
+    """The study's figures for one evaluation."""
+    press, demo, weight = result["press_hold_release"], result["demo"], result["payloads"]
+    met = [t["met"] for r in result["targets"].values() for t in r.values()]
+    return {
+        "label": label,
+        "onset_ms": _ms(press["timing"]["onset"]["median_s"]),
+        "onset_max_ms": _ms(press["timing"]["onset"]["max_s"]),
+        "onset_missed": press["timing"]["onset"]["missed"],
+        "onset_by_speed_ms": {k: _ms(v) for k, v in press["onset_by_speed"].items()},
+        "release_ms": _ms(press["timing"]["release"]["median_s"]),
+        "in_contact_r": press["fidelity"]["r"],
+        "slope_N_per_N": press["fidelity"]["slope_N_per_N"],
+        "share_at_cap": press["fidelity"]["share_at_cap"],
+        "free_rms_N": press["free_motion"]["rms_N"],
+        "demo_onset_ms": _ms(demo["timing"]["onset"]["median_s"]),
+        "demo_free_rms_N": demo["free_motion"]["rms_N"],
+        "demo_free_away_rms_N": demo["free_motion"]["rms_away_N"],
+        "weight_span_N": weight["span_N"],
+        "passivity_min_mJ": 1e3 * min(press["passivity"]["min_energy_J"],
+                                      demo["passivity"]["min_energy_J"]),
+        "targets_met": sum(m is True for m in met),
+        "targets": len(met),
+    }
+
+
+def _ms(x: float | None) -> float | None:
+    return None if x is None else 1e3 * x
+
+
+def run_study(robot: str = "panda", base: CueSetup | None = None) -> dict:
+    """One-at-a-time sweeps from the defaults, the previous defaults, and the α × v_ref grid."""
+    base = base or CueSetup(robot)
+    first = evaluate(base, ceiling=True)
+    cache: dict[str, dict] = {repr(base): row("defaults", first)}
+
+    def point(label: str, **changes: float) -> dict:
+        setup = setup_with(base, **changes)
+        key = repr(setup)
+        if key not in cache:
+            cache[key] = row(label, evaluate(setup))
+        return {**cache[key], "label": label, "changes": changes}
+
+    rows = [point("defaults"), point("previous defaults", **PREVIOUS)]
+    for name, (title, values) in SWEEPS.items():
+        current = getattr(base, name) if name in SETUP_FIELDS else getattr(base.feedback, name)
+        rows += [point(f"{title} = {v:g}", **{name: v}) for v in values if v != current]
+    curve = [point(f"alpha = {a:g}, v_ref = {v:g}", alpha=a, v_ref=v)
+             for a in TRADE_OFF["alpha"] for v in TRADE_OFF["v_ref"]]
+    return {"robot": robot, "defaults": dataclasses.asdict(base.feedback),
+            "scale": base.scale, "follower_gain": base.follower_gain, "rows": rows,
+            "trade_off": curve, "pareto": pareto(curve),
+            "estimator_ceiling": first["press_hold_release"]["estimator_ceiling"]}
+
+
+def pareto(points: list[dict]) -> list[str]:
+    """Labels of the points no other point beats on both PHR onset and free-motion rms."""
+    def key(p: dict) -> tuple[float, float]:
+        onset = p["onset_ms"] if p["onset_ms"] is not None else float("inf")
+        return onset, p["free_rms_N"]
+
+    return [p["label"] for p in points
+            if not any(key(q) <= key(p) and key(q) != key(p) for q in points)]
+
+
+COLUMNS = (
+    ("onset_ms", "PHR onset median (ms)", 0), ("onset_by_speed_ms", "at 2/5/10 cm/s (ms)", 0),
+    ("release_ms", "release (ms)", 0), ("in_contact_r", "in-contact r", 2),
+    ("slope_N_per_N", "slope (N/N)", 3), ("share_at_cap", "at cap", 2),
+    ("free_rms_N", "PHR free rms (N)", 2), ("demo_onset_ms", "demo onset (ms)", 0),
+    ("demo_free_rms_N", "demo free rms (N)", 2), ("weight_span_N", "0.1→0.6 kg (N)", 2),
+    ("passivity_min_mJ", "passivity min (mJ)", 3),
+)
+
+
+def _cell(value: float | dict | None, digits: int) -> str:
+    if isinstance(value, dict):
+        return "/".join(_cell(value.get(f"{v} cm/s"), digits) for v in (2, 5, 10))
+    return "—" if value is None else f"{value:.{digits}f}"
+
+
+def _table(rows: list[dict]) -> list[str]:
+    lines = ["| setting | " + " | ".join(t for _, t, _ in COLUMNS) + " | targets met |",
+             "|---" * (len(COLUMNS) + 2) + "|"]
+    for r in rows:
+        lines.append(f"| {r['label']} | " + " | ".join(_cell(r[k], d) for k, _, d in COLUMNS)
+                     + f" | {r['targets_met']}/{r['targets']} |")
+    return lines
+
+
+def format_markdown(study: dict) -> str:
+    d = study["defaults"]
+    lines = [
+        f"Cue parameter study on {study['robot']} (simulated operator, seed 0; PHR = "
+        "press-hold-release at 2-10 cm/s; demo: 8 s). Defaults: " + ", ".join(
+            f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in d.items())
+        + f", scale={study['scale']:g}, follower gains x{study['follower_gain']:g}. One "
+        "parameter changed per row.",
+        "",
+        *_table(study["rows"]),
+        "",
+        "Trade-off (alpha x v_ref; Pareto front on PHR onset vs PHR free-motion rms marked *):",
+        "",
+        *_table([{**p, "label": p["label"] + (" *" if p["label"] in study["pareto"] else "")}
+                 for p in study["trade_off"]]),
+        "",
+        "What limits in-contact r on PHR (an uncapped linear renderer of each signal, i.e. the "
+        "best any gain reaches): " + "; ".join(
+            f"{name}: in-contact r {_cell(c['in_contact_r'], 2)}, pooled signed r "
+            f"{_cell(c['pooled_r'], 2)}" for name, c in study["estimator_ceiling"].items()),
+    ]
+    return "\n".join(lines)
