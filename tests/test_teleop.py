@@ -27,13 +27,13 @@ def _run(system, seconds: float) -> dict[str, list]:
     return out
 
 
-def _press_plan(depths):
+def _press_plan(depths, hold_s=0.6):
     def plan(home, table):
         c = np.array([home[0], 0.0, table])
         steps = [(1.0, c + [0, 0, 0.03], "approach", 1.0)]
         for i, d in enumerate(depths):
             steps.append((0.6, c - [0, 0, d], f"go{i}", 1.0))
-            steps.append((0.6, c - [0, 0, d], f"hold{i}", 1.0))
+            steps.append((hold_s, c - [0, 0, d], f"hold{i}", 1.0))
         return steps
     return plan
 
@@ -107,8 +107,10 @@ def test_demo_feedback_follows_the_true_contact_force(robot, tmp_path):
 
 @pytest.mark.parametrize("term", sorted(VELOCITY_TERMS))
 def test_loop_is_stable_with_every_velocity_term(term):
+    # a 2 s hold: exp(v / v_ref) at v_ref = 2 mm/s keeps the cue down while the follower still
+    # creeps at a few mm/s, so its cue settles only after ~1.2 s (slowly, without ringing)
     system = build_sim_teleop(
-        get_spec("panda"), ScriptedPlan(_press_plan([0.03])),
+        get_spec("panda"), ScriptedPlan(_press_plan([0.03], hold_s=2.0)),
         feedback=FeedbackConfig(velocity_term=term),
     )
     log = _run(system, system.duration)
