@@ -90,3 +90,26 @@ def test_ablation_reports_each_metrics_ranking_under_its_parameters(one_trial):
             assert list(rankings) == [str(v) for v in values]
             assert all(sorted(order) == sorted(PAPER_TABLE_I) for order in rankings.values())
     assert "cutoff_hz=2.0" in format_markdown(one_trial)
+
+
+def test_study_setups_change_one_thing_each():
+    from acef.experiments.cue_study import setup_with
+    from acef.sim.cue import CueSetup
+
+    base = CueSetup()
+    changed = setup_with(base, alpha=1e4, follower_gain=3.0)
+    assert changed.feedback.alpha == 1e4 and changed.follower_gain == 3.0
+    assert changed.feedback.stiffness == base.feedback.stiffness and changed.scale == base.scale
+    spec = changed.spec()
+    assert spec.kp == pytest.approx(3.0 * base.spec().kp)
+    assert spec.kd == pytest.approx(3.0 ** 0.5 * base.spec().kd)
+
+
+def test_pareto_front_keeps_the_points_nothing_beats_on_both():
+    from acef.experiments.cue_study import pareto
+
+    points = [{"label": "fast but loud", "onset_ms": 10.0, "free_rms_N": 0.9},
+              {"label": "slow and quiet", "onset_ms": 200.0, "free_rms_N": 0.1},
+              {"label": "dominated", "onset_ms": 220.0, "free_rms_N": 0.5},
+              {"label": "never felt", "onset_ms": None, "free_rms_N": 0.05}]
+    assert pareto(points) == ["fast but loud", "slow and quiet", "never felt"]

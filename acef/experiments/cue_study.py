@@ -11,6 +11,8 @@ defaults for comparison, and sweeps α × v_ref for the onset / free-motion trad
 from __future__ import annotations
 
 import dataclasses
+import os
+from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from acef.metrics.cue import cue_report
@@ -116,29 +118,37 @@ def _ms(x: float | None) -> float | None:
     return None if x is None else 1e3 * x
 
 
-def run_study(robot: str = "panda", base: CueSetup | None = None) -> dict:
-    """One-at-a-time sweeps from the defaults, the previous defaults, and the α × v_ref grid."""
+def run_study(robot: str = "panda", base: CueSetup | None = None,
+              workers: int | None = None) -> dict:
+    """One-at-a-time sweeps from the defaults, the previous defaults, and the alpha x v_ref
+    grid; the evaluations run in `workers` processes (default: one per CPU)."""
     base = base or CueSetup(robot)
-    first = evaluate(base, ceiling=True)
-    cache: dict[str, dict] = {repr(base): row("defaults", first)}
-
-    def point(label: str, **changes: float) -> dict:
-        setup = setup_with(base, **changes)
-        key = repr(setup)
-        if key not in cache:
-            cache[key] = row(label, evaluate(setup))
-        return {**cache[key], "label": label, "changes": changes}
-
-    rows = [point("defaults"), point("previous defaults", **PREVIOUS)]
+    points: list[tuple[str, str, dict[str, float]]] = [("rows", "defaults", {}),
+                                                       ("rows", "previous defaults", PREVIOUS)]
     for name, (title, values) in SWEEPS.items():
         current = getattr(base, name) if name in SETUP_FIELDS else getattr(base.feedback, name)
-        rows += [point(f"{title} = {v:g}", **{name: v}) for v in values if v != current]
-    curve = [point(f"alpha = {a:g}, v_ref = {v:g}", alpha=a, v_ref=v)
-             for a in TRADE_OFF["alpha"] for v in TRADE_OFF["v_ref"]]
+        points += [("rows", f"{title} = {v:g}", {name: v}) for v in values if v != current]
+    points += [("trade_off", f"alpha = {a:g}, v_ref = {v:g}", {"alpha": a, "v_ref": v})
+               for a in TRADE_OFF["alpha"] for v in TRADE_OFF["v_ref"]]
+    setups = {repr(setup_with(base, **changes)): setup_with(base, **changes)
+              for _, _, changes in points}
+    keys = list(setups)
+    with ProcessPoolExecutor(max_workers=workers or os.cpu_count()) as pool:
+        results = dict(zip(keys, pool.map(_evaluate_with_ceiling,
+                                          [(setups[k], k == keys[0]) for k in keys]),
+                           strict=True))
+    out: dict[str, list[dict]] = {"rows": [], "trade_off": []}
+    for table, label, changes in points:
+        result = results[repr(setup_with(base, **changes))]
+        out[table].append({**row(label, result), "changes": changes})
     return {"robot": robot, "defaults": dataclasses.asdict(base.feedback),
-            "scale": base.scale, "follower_gain": base.follower_gain, "rows": rows,
-            "trade_off": curve, "pareto": pareto(curve),
-            "estimator_ceiling": first["press_hold_release"]["estimator_ceiling"]}
+            "scale": base.scale, "follower_gain": base.follower_gain, **out,
+            "pareto": pareto(out["trade_off"]),
+            "estimator_ceiling": results[keys[0]]["press_hold_release"]["estimator_ceiling"]}
+
+
+def _evaluate_with_ceiling(args: tuple[CueSetup, bool]) -> dict:
+    return evaluate(args[0], ceiling=args[1])
 
 
 def pareto(points: list[dict]) -> list[str]:
@@ -147,8 +157,11 @@ def pareto(points: list[dict]) -> list[str]:
         onset = p["onset_ms"] if p["onset_ms"] is not None else float("inf")
         return onset, p["free_rms_N"]
 
-    return [p["label"] for p in points
-            if not any(key(q) <= key(p) and key(q) != key(p) for q in points)]
+    def beats(q: dict, p: dict) -> bool:
+        (qo, qf), (po, pf) = key(q), key(p)
+        return qo <= po and qf <= pf and (qo, qf) != (po, pf)
+
+    return [p["label"] for p in points if not any(beats(q, p) for q in points)]
 
 
 COLUMNS = (
