@@ -13,7 +13,7 @@ LAYERS = [
     {"errors", "robots", "metrics"},
     {"ik", "control", "leader", "retarget"},
     {"feedback", "devices"},
-    {"teleop", "operator"},
+    {"teleop", "operator", "link"},
     {"sim"},
     {"record"},
     {"learn"},

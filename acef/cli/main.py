@@ -12,10 +12,10 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
-from acef.cli import bench, data, demo, experiment, hardware, learn, robots, teleop
+from acef.cli import bench, data, demo, experiment, hardware, learn, link, robots, teleop
 from acef.errors import AcefError
 
-VERB_GROUPS = (robots, demo, data, learn, teleop, hardware, experiment, bench)
+VERB_GROUPS = (robots, demo, data, learn, teleop, link, hardware, experiment, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

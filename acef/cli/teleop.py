@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from acef.cli.options import add_feedback, add_imu_kind, add_robot, add_slow_usb, feedback_config
+from acef.cli.options import (
+    add_feedback,
+    add_imu_kind,
+    add_json,
+    add_robot,
+    add_slow_usb,
+    feedback_config,
+    print_json,
+)
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -14,6 +22,9 @@ def register(verbs: argparse._SubParsersAction) -> None:
     add_robot(teleop)
     teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
     teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
+    teleop.add_argument("--follower", default="sim",
+                        help="the robot: sim (simulated, in this process) or tcp://HOST:PORT "
+                             "of an `acef robot-server` on the robot PC")
     add_imu_kind(teleop)
     teleop.add_argument("--calibration", help="leader calibration file (default: ~/.config)")
     teleop.add_argument("--trigger-id", type=int,
@@ -26,12 +37,14 @@ def register(verbs: argparse._SubParsersAction) -> None:
                         help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
     add_feedback(teleop)
     add_slow_usb(teleop)
+    add_json(teleop)
     teleop.set_defaults(run=_teleop)
 
 
 def _teleop(args: argparse.Namespace) -> int:
     import sys
 
+    from acef.cli.link import link_line
     from acef.errors import DeviceError, InputError, SafetyStop
     from acef.sim.demo import loop_line
     from acef.sim.session import run_teleop
@@ -43,13 +56,19 @@ def _teleop(args: argparse.Namespace) -> int:
             args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
             args.calibration, feedback_config(args), trigger_id=args.trigger_id,
             trigger_calibration=args.trigger_calibration, accept_slow_usb=args.accept_slow_usb,
+            follower=args.follower,
         )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)
         return 2
+    if args.json:
+        print_json(vars(result))
+        return 0
     print(f"{result.ticks} ticks in {result.seconds:.1f} s: {result.rate_hz:.0f} Hz, "
           f"stopped by {result.stopped_by}")
     print(loop_line(result.loop))
+    if "link" in result.loop:
+        print(link_line(result.loop["link"]))
     for name, value in result.loop["stages"].items():
         print(f"  {name:<9} median {value['median_us']:7.1f} µs  p99 {value['p99_us']:7.1f} µs")
     return 0

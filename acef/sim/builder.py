@@ -37,6 +37,7 @@ from acef.sim.contact import ContactForce
 from acef.sim.follower import SimFollower
 from acef.sim.rig import SimLeaderRig, SimOperator
 from acef.sim.tasks import TaskBase, make_task
+from acef.teleop.interfaces import Follower
 from acef.teleop.loop import TeleopLoop
 
 LEADER_REACH_FLOOR = 0.03  # the lowest comfortable tip height above the leader's table (m)
@@ -107,12 +108,15 @@ def build_sim_teleop(
     hand: HandImpedance | None = None,
     imu_noise_rad: float = 0.002,
     portable: bool = False,
+    drive: Follower | None = None,
     **task_kwargs: object,
 ) -> SimTeleop:
     """A seeded simulation: the task draws its instance, the operator its person and noise.
 
     With `portable` the follower simulates the model compiled from the scene's portable MJCF
-    (`model_xml`), the text a dataset stores, so replays of a recording are exact.
+    (`model_xml`), the text a dataset stores, so replays of a recording are exact. With
+    `drive` the loop drives that follower instead (a robot server's, `acef.link`): the
+    simulated one then only lends the operator its scene to plan in.
     """
     spec = get_spec(robot) if isinstance(robot, str) else robot
     if isinstance(task, str):
@@ -154,8 +158,8 @@ def build_sim_teleop(
     rig = SimLeaderRig(leader, person)
     imu = SimulatedImu(rig.orientation, lambda: leader.time, noise_rad=imu_noise_rad,
                        seed=imu_seed)
-    loop = TeleopLoop.anchored(rig, arm, imu, follower, ik, clutch, config,
-                               gripper_input=rig, simulated=[rig])
+    loop = TeleopLoop.anchored(rig, arm, imu, follower if drive is None else drive, ik, clutch,
+                               config, gripper_input=rig, simulated=[rig])
     return SimTeleop(
         loop, rig, person, follower, workspace, ContactForce(follower.model), home_tcp, config,
         task, operator.senses if isinstance(operator, TaskOperator) else None, model_xml,

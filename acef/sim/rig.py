@@ -54,6 +54,9 @@ class SimLeaderRig:
         self._tau = np.zeros(3)
         self.stopped = True
 
+    def rearm(self) -> None:
+        self.stopped = False
+
     def advance(self, dt: float) -> None:
         """Move the hand along its script and step the leader's physics to cover `dt`."""
         step = float(self.leader.model.opt.timestep)

@@ -7,13 +7,14 @@ quantities are in the robot's base frame.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from acef.leader.reading import LeaderReading
 
-__all__ = ["Follower", "GripperInput", "Leader", "LeaderReading", "OrientationSource"]
+__all__ = ["Follower", "GripperInput", "Leader", "LeaderReading", "OrientationSource",
+           "RemoteFollower"]
 
 
 class Leader(Protocol):
@@ -26,6 +27,11 @@ class Leader(Protocol):
 
     def safe_stop(self) -> None:
         """Torque off: called on every exit path and fault."""
+
+    def rearm(self) -> None:
+        """Torque on again after `safe_stop`, with the checks of a start (hardware: the pose
+        against the calibration); the loop calls it only when a lost remote follower follows
+        again."""
 
 
 class OrientationSource(Protocol):
@@ -54,3 +60,20 @@ class Follower(Protocol):
     def tcp_position(self) -> np.ndarray: ...
 
     def tcp_velocity(self) -> np.ndarray: ...
+
+
+@runtime_checkable
+class RemoteFollower(Follower, Protocol):
+    """A follower on another machine (`acef.link.LinkFollower`): its state comes late or not
+    at all, so it says how far the loop may trust it."""
+
+    def cue_gain(self) -> float:
+        """The share of the force cue to render, in [0, 1]: 1 while the state is fresh and the
+        robot follows, fading to 0 as it goes stale, ramping back in when it returns."""
+
+    def lost(self) -> bool:
+        """The leader must be torque-off: the cue faded out; false again once the robot
+        follows the leader anew."""
+
+    def telemetry(self) -> dict:
+        """The link's figures for the loop's summary."""

@@ -7,6 +7,10 @@ leader read → retarget (tip + IMU → EE target) → IK → follower command �
 Every value that crosses a stage boundary is checked once per tick: a NaN or an infinity
 (a sensor glitch, a bug) puts the leader in its safe state and stops the loop with a
 `NonFiniteError` that names the stage and the value; it never reaches a motor.
+
+With a `RemoteFollower` (the robot on another machine) the rendered force is scaled by its
+`cue_gain`, and while it is `lost` the leader is torque-off; it is re-armed when the robot
+follows again. The loop never waits for it: the follower's state is the newest that arrived.
 """
 
 from __future__ import annotations
@@ -28,7 +32,13 @@ from acef.leader.haptics import HapticRenderer
 from acef.retarget.orientation import OrientationMap
 from acef.retarget.workspace import Clutch
 from acef.teleop.clock import RateClock
-from acef.teleop.interfaces import Follower, GripperInput, Leader, OrientationSource
+from acef.teleop.interfaces import (
+    Follower,
+    GripperInput,
+    Leader,
+    OrientationSource,
+    RemoteFollower,
+)
 from acef.teleop.telemetry import StageTimes
 
 
@@ -98,6 +108,9 @@ class TeleopLoop:
         self.times = StageTimes()
         self.derivatives = TargetDerivatives(ik.q, self.dt)
         self.sim_time = 0.0
+        self.remote = follower if isinstance(follower, RemoteFollower) else None
+        self.leader_off = False  # torque off because the remote follower is lost
+        self.leader_stops = 0
 
     @classmethod
     def anchored(
@@ -154,12 +167,15 @@ class TeleopLoop:
                                                  "follower TCP velocity": ee_velocity})
         t4 = time.perf_counter()
         feedback = self.spring.update(ee_target, ee, ee_velocity, tip, tip_velocity, self.dt)
+        if self.remote is not None and (gain := self.remote.cue_gain()) < 1.0:
+            feedback.force *= gain
         t5 = time.perf_counter()
         tau = self.renderer.torque(reading.q, reading.qd, feedback.force, jacobian)
         if not _finite(feedback.force, tau):
             self._stop_on_nonfinite("feedback/render", {"feedback force": feedback.force,
                                                         "leader torque": tau})
-        self.leader.command_torque(tau)
+        if self.remote is None or not self._leader_off_while_lost():
+            self.leader.command_torque(tau)
         t6 = time.perf_counter()
         for part in self.simulated:
             part.advance(self.dt)
@@ -172,6 +188,18 @@ class TeleopLoop:
             ee_velocity, feedback, tau, t7 - t0,
         )
 
+    def _leader_off_while_lost(self) -> bool:
+        """Torque off when the remote follower is lost, re-armed when it follows again."""
+        lost = self.remote.lost()
+        if lost != self.leader_off:
+            if lost:
+                self.leader.safe_stop()
+                self.leader_stops += 1
+            else:
+                self.leader.rearm()
+            self.leader_off = lost
+        return lost
+
     def _stop_on_nonfinite(self, stage: str, values: dict[str, np.ndarray]) -> None:
         self.stop()
         name, value = next(((k, v) for k, v in values.items() if not _finite(v)),
@@ -179,12 +207,16 @@ class TeleopLoop:
         raise NonFiniteError(stage, name, np.round(np.asarray(value, dtype=float), 6).tolist())
 
     def telemetry(self) -> dict:
-        """The loop's health: clock figures, stage timings, IK ticks without a solution."""
-        return {
+        """The loop's health: clock figures, stage timings, IK ticks without a solution, and
+        with a remote follower the link's figures and the leader's stops for it."""
+        out = {
             **self.clock.summary(),
             "ik_no_solution_ticks": self.ik.no_solution,
             "stages": self.times.summary(),
         }
+        if self.remote is not None:
+            out["link"] = {**self.remote.telemetry(), "leader_stops": self.leader_stops}
+        return out
 
     def stop(self) -> None:
         """Safe state: leader torque off; the follower holds its last target."""

@@ -1,0 +1,296 @@
+"""Two machines on one: a robot-server process and a teleop process on 127.0.0.1, with a
+fault-injecting proxy between them (drops, delay with jitter, reordering, duplicates, a pulled
+cable, `kill -9` of either side, a server restart), and junk from raw sockets.
+
+What is asserted is what must hold whatever the timing on a loaded machine: both sides end
+cleanly; the robot never followed a command older than the dead time for more than the dead
+time of physics; the leader never had torque on with a follower state older than its budget
+(stale + ramp); every re-engagement began with leader and robot within the bound and no
+target step exceeded the speed limit. Wall-clock latencies are reported by
+`acef bench link`, not asserted here.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import zmq
+
+from acef.link.client import LinkFollower
+from acef.link.messages import VERSION, decode, encode
+from acef.link.proxy import FaultProxy
+from acef.robots.registry import get_spec
+
+DEAD_TIME_S = 0.1
+STALE_S, RAMP_S = 0.05, 0.1  # the leader's defaults
+MAX_STEP_RAD = 2.5 * 0.001 + 1e-12  # the server's speed limit for one 1 kHz step
+
+# A teleop process with the simulated operator, who holds still at home (so that a lost link
+# can be re-aligned at once) or, with "wander", moves 4 cm aside and back after 2.5 s; for
+# `seconds` of loop time, or with 0 until SIGINT.
+TELEOP = """
+import json, sys
+import numpy as np
+from acef.sim.session import run_teleop
+
+def plan(home, table):
+    side = np.array([0.0, 0.04, 0.0])
+    if sys.argv[3] == "still":
+        return [(60.0, home, "rest", 1.0)]
+    return [(2.5, home, "rest", 1.0), (0.8, home + side, "aside", 1.0),
+            (0.8, home, "back", 1.0), (60.0, home, "rest", 1.0)]
+
+seconds = float(sys.argv[2]) or None  # 0: until SIGINT
+result = run_teleop("panda", follower=sys.argv[1], seconds=seconds, plan=plan,
+                    connect_timeout_s=60.0)
+print(json.dumps(vars(result)))
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def address(port: int) -> str:
+    return f"tcp://127.0.0.1:{port}"
+
+
+class Process:
+    """A child process whose stderr is collected by a thread (reading it never blocks us)."""
+
+    def __init__(self, *args: str):
+        self.popen = subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, text=True)
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.popen.stderr:
+            self.lines.append(line)
+
+    def said(self, text: str, times: int = 1) -> bool:
+        return sum(text in line for line in self.lines) >= times
+
+    def interrupt(self) -> None:
+        self.popen.send_signal(signal.SIGINT)
+
+    def finish(self, timeout: float = 120) -> dict:
+        out = self.popen.stdout.read()
+        self.popen.wait(timeout)
+        self._reader.join(5)
+        err = "".join(self.lines)
+        assert self.popen.returncode == 0 and "Traceback" not in err, err
+        return json.loads(out)
+
+    def kill(self) -> None:
+        """kill -9: no goodbye."""
+        self.popen.kill()
+        self.popen.wait()
+
+
+def start_server(port: int) -> Process:
+    return Process("-m", "acef.cli", "robot-server", "--robot", "panda", "--bind",
+                   address(port), "--json")
+
+
+def stop_server(server: Process) -> dict:
+    server.popen.send_signal(signal.SIGTERM)
+    return server.finish()
+
+
+def start_teleop(port: int, seconds: float = 0.0, plan: str = "still") -> Process:
+    return Process("-c", TELEOP, address(port), str(seconds), plan)
+
+
+def finish_teleop(teleop: Process) -> dict:
+    return teleop.finish()["loop"]["link"]
+
+
+def wait_for(condition, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out waiting"
+        time.sleep(0.01)
+
+
+def commands_flowing(proxy: FaultProxy, n: int):
+    start = proxy.counts["to_robot"].forwarded
+    return lambda: proxy.counts["to_robot"].forwarded >= start + n
+
+
+def assert_robot_safe(server: dict) -> None:
+    assert server["worst_steps_following_stale"] <= round(DEAD_TIME_S / 0.001) + 1
+    assert server["worst_target_step_rad"] <= MAX_STEP_RAD
+    assert server["rejected"]["busy"] == 0
+
+
+def assert_leader_safe(link: dict) -> None:
+    assert link["watchdog"]["worst_good_state_age_armed_ms"] < (STALE_S + RAMP_S) * 1e3
+    assert link["leader_stops"] == link["watchdog"]["losses"]
+
+
+@pytest.fixture
+def ports():
+    return free_port(), free_port()
+
+
+def test_cli_teleop_over_a_lossy_jittery_link(ports):
+    """`acef teleop --follower` through drops, delay with jitter, reordering, duplicates."""
+    server_port, proxy_port = ports
+    server = start_server(server_port)
+    with FaultProxy(address(proxy_port), address(server_port), seed=1) as proxy:
+        proxy.set(drop=0.1, delay_s=0.002, jitter_s=0.002, duplicate=0.05, reorder=0.05)
+        teleop = subprocess.run(
+            [sys.executable, "-m", "acef.cli", "teleop", "--follower", address(proxy_port),
+             "--seconds", "3", "--json"], capture_output=True, text=True, timeout=180)
+    summary = stop_server(server)
+    assert teleop.returncode == 0 and "Traceback" not in teleop.stderr, teleop.stderr
+    link = json.loads(teleop.stdout)["loop"]["link"]
+    for side, counts in (("server", summary["commands"]), ("leader", link["states"])):
+        assert counts["duplicates"] > 0 and counts["reordered"] > 0 and counts["lost"] > 0, side
+    assert link["rtt"]["n"] > 0 and link["rtt"]["median_ms"] > 2.0  # the proxy's delay shows
+    assert summary["engagements"] >= 1
+    assert_robot_safe(summary)
+    assert_leader_safe(link)
+
+
+def test_pulled_cable_both_sides_go_safe_and_the_operator_re_engages(ports):
+    server_port, proxy_port = ports
+    server = start_server(server_port)
+    with FaultProxy(address(proxy_port), address(server_port)) as proxy:
+        teleop = start_teleop(proxy_port, 6.0, plan="wander")
+        wait_for(commands_flowing(proxy, 300))
+        proxy.set(cut=True)  # while the operator rests: on return the leader is aligned
+        time.sleep(0.4)
+        proxy.set()
+        wait_for(commands_flowing(proxy, 2300))  # into the move aside
+        proxy.set(cut=True)  # the operator moves on while the robot holds
+        time.sleep(0.3)
+        proxy.set()
+        link = finish_teleop(teleop)
+    summary = stop_server(server)
+    assert summary["holds"] >= 2 and summary["engagements"] >= 3
+    assert link["watchdog"]["losses"] >= 2 and link["watchdog"]["recoveries"] >= 2
+    assert_robot_safe(summary)
+    assert_leader_safe(link)
+
+
+def test_server_killed_and_restarted_the_leader_survives_and_reconnects(ports):
+    server_port, _ = ports
+    server = start_server(server_port)
+    teleop = start_teleop(server_port)
+    wait_for(lambda: server.said("ramping in"))
+    time.sleep(1.0)
+    server.kill()
+    server = start_server(server_port)
+    wait_for(lambda: server.said("ramping in"))
+    time.sleep(1.0)
+    teleop.interrupt()
+    link = finish_teleop(teleop)
+    summary = stop_server(server)
+    assert link["server_restarts"] == 1 and link["watchdog"]["losses"] >= 1
+    assert link["watchdog"]["recoveries"] >= 1 and link["robot_mode"] == "follow"
+    assert summary["sessions"] == 1 and summary["engagements"] >= 1
+    assert_robot_safe(summary)
+    assert_leader_safe(link)
+
+
+def test_leader_killed_the_robot_holds_and_a_new_leader_takes_over(ports):
+    server_port, _ = ports
+    server = start_server(server_port)
+    first = start_teleop(server_port)
+    wait_for(lambda: server.said("ramping in"))
+    time.sleep(0.5)
+    first.kill()
+    second = start_teleop(server_port)
+    wait_for(lambda: server.said("ramping in", times=2))
+    time.sleep(1.0)
+    second.interrupt()
+    link = finish_teleop(second)
+    summary = stop_server(server)
+    assert summary["holds"] >= 1 and summary["sessions"] == 2 and summary["engagements"] >= 2
+    assert link["robot_mode"] == "follow"
+    assert_robot_safe(summary)
+    assert_leader_safe(link)
+
+
+def test_junk_from_raw_sockets_is_refused_counted_and_the_server_keeps_serving(ports):
+    server_port, _ = ports
+    server = start_server(server_port)
+    spec = get_spec("panda")
+    context = zmq.Context()
+    raw = context.socket(zmq.DEALER)
+    raw.connect(address(server_port))
+    try:
+        probe = LinkFollower(address(server_port), spec, 1000.0, connect_timeout_s=60)
+        probe.connect().close()  # the server is up
+        hello = encode("hello", 0, 1.0, robot="panda", client="x", rate_hz=1e3)
+        junk = {
+            "malformed": [b"\xc1\xc1", b"\x93\x01\x02\x03", b"not msgpack at all"],
+            "truncated": [hello[:-4], hello[:3]],
+            "oversized": [encode("hello", 0, 1.0, robot="p" * 5000, client="x", rate_hz=1e3)],
+            "version": [hello.replace(bytes([0xa1, ord("v"), VERSION]),
+                                      bytes([0xa1, ord("v"), VERSION + 1]))],
+            "no_session": [encode("cmd", 0, 1.0, q=np.zeros(7), qd=np.zeros(7),
+                                  qdd=np.zeros(7), grip=0.0)],
+        }
+        for messages in junk.values():
+            for message in messages:
+                raw.send(message)
+        replies = []
+        deadline = time.monotonic() + 30
+        while len(replies) < 2 and time.monotonic() < deadline:
+            if raw.poll(100):
+                replies.append(decode(raw.recv()))
+        assert sorted(r["code"] for r in replies) == ["no_session", "version"]
+        assert all(r.kind == "refuse" for r in replies)
+        link = LinkFollower(address(server_port), spec, 1000.0, connect_timeout_s=60).connect()
+        rejected = link.welcome["rejected"]
+        for reason, messages in junk.items():
+            assert rejected[reason] == len(messages), (reason, rejected)
+        link.close()
+        with socket.create_connection(("127.0.0.1", server_port)) as tcp:  # not even ZeroMQ
+            tcp.sendall(b"GET / HTTP/1.1\r\n\r\n" + bytes(range(256)) * 4)
+        link = LinkFollower(address(server_port), spec, 1000.0, connect_timeout_s=60).connect()
+        q = np.asarray(spec.home, float)
+        for _ in range(200):
+            link.step(q, np.zeros(7), np.zeros(7))
+            time.sleep(0.001)
+        assert link.states.newest > 100 and link.mode in ("ramp", "follow")  # still serving
+        link.close()
+    finally:
+        raw.close(linger=0)
+        context.term()
+        summary = stop_server(server)
+    assert summary["engagements"] >= 1
+
+
+def test_the_wrong_robot_is_refused_in_one_line(ports):
+    server_port, _ = ports
+    server = start_server(server_port)
+    LinkFollower(address(server_port), get_spec("panda"), 1e3, connect_timeout_s=60).connect() \
+        .close()
+    result = subprocess.run(
+        [sys.executable, "-m", "acef.cli", "teleop", "--robot", "xarm7", "--follower",
+         address(server_port), "--seconds", "1"], capture_output=True, text=True, timeout=120)
+    stop_server(server)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "drives 'panda'" in result.stderr and "--robot panda" in result.stderr
+
+
+def test_no_server_is_one_clear_error():
+    with pytest.raises(Exception, match="no robot server answered") as err:
+        LinkFollower(address(free_port()), get_spec("panda"), 1e3,
+                     connect_timeout_s=0.3).connect()
+    assert type(err.value).__name__ == "DeviceError"
