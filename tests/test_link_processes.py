@@ -34,19 +34,20 @@ STALE_S, RAMP_S = 0.05, 0.1  # the leader's defaults
 MAX_STEP_RAD = 2.5 * 0.001 + 1e-12  # the server's speed limit for one 1 kHz step
 
 # A teleop process with the simulated operator, who holds still at home (so that a lost link
-# can be re-aligned at once) or, with "wander", moves 4 cm aside and back after 2.5 s; for
-# `seconds` of loop time, or with 0 until SIGINT.
+# can be re-aligned at once) or, with "wander", moves 15 cm aside after 2.5 s of loop time,
+# stays there for 1 s and comes back; for `seconds` of loop time, or with 0 until SIGINT.
 TELEOP = """
 import json, sys
 import numpy as np
 from acef.sim.session import run_teleop
 
 def plan(home, table):
-    side = np.array([0.0, 0.04, 0.0])
+    side = np.array([0.0, 0.15, 0.0])
     if sys.argv[3] == "still":
         return [(60.0, home, "rest", 1.0)]
     return [(2.5, home, "rest", 1.0), (0.8, home + side, "aside", 1.0),
-            (0.8, home, "back", 1.0), (60.0, home, "rest", 1.0)]
+            (1.0, home + side, "there", 1.0), (0.8, home, "back", 1.0),
+            (60.0, home, "rest", 1.0)]
 
 seconds = float(sys.argv[2]) or None  # 0: until SIGINT
 result = run_teleop("panda", follower=sys.argv[1], seconds=seconds, plan=plan,
@@ -124,9 +125,11 @@ def wait_for(condition, timeout: float = 60.0) -> None:
         time.sleep(0.01)
 
 
-def commands_flowing(proxy: FaultProxy, n: int):
-    start = proxy.counts["to_robot"].forwarded
-    return lambda: proxy.counts["to_robot"].forwarded >= start + n
+def leader_ticks(proxy: FaultProxy) -> int:
+    """The commands the leader sent through the proxy, passed or not: one per tick, so the
+    simulated operator's plan time in ms, however fast the loaded machine runs it."""
+    counts = proxy.counts["to_robot"]
+    return counts.forwarded + counts.dropped
 
 
 def assert_robot_safe(server: dict) -> None:
@@ -169,19 +172,20 @@ def test_pulled_cable_both_sides_go_safe_and_the_operator_re_engages(ports):
     server_port, proxy_port = ports
     server = start_server(server_port)
     with FaultProxy(address(proxy_port), address(server_port)) as proxy:
-        teleop = start_teleop(proxy_port, 6.0, plan="wander")
-        wait_for(commands_flowing(proxy, 300))
-        proxy.set(cut=True)  # while the operator rests: on return the leader is aligned
-        time.sleep(0.4)
-        proxy.set()
-        wait_for(commands_flowing(proxy, 2300))  # into the move aside
-        proxy.set(cut=True)  # the operator moves on while the robot holds
-        time.sleep(0.3)
-        proxy.set()
+        teleop = start_teleop(proxy_port, 7.0, plan="wander")
+        for cut, back in ((500, 1000), (2600, 3200)):  # plan times (ms) of pull and return
+            wait_for(lambda at=cut: leader_ticks(proxy) >= at)
+            proxy.set(cut=True)
+            wait_for(lambda at=back: leader_ticks(proxy) >= at)
+            proxy.set()
         link = finish_teleop(teleop)
     summary = stop_server(server)
+    # first pull: the operator rests, so leader and robot agree at once when the cable is back;
+    # second pull: the operator moves on, and the robot waits until the hand comes back
     assert summary["holds"] >= 2 and summary["engagements"] >= 3
+    assert summary["worst_align_wait_rad"] > summary["align_bound_rad"]
     assert link["watchdog"]["losses"] >= 2 and link["watchdog"]["recoveries"] >= 2
+    assert link["robot_mode"] == "follow"
     assert_robot_safe(summary)
     assert_leader_safe(link)
 

@@ -67,8 +67,21 @@ def _tick(args: argparse.Namespace) -> int:
     return 0
 
 
+def _link(args: argparse.Namespace) -> int:
+    from acef.sim.link_bench import format_link_bench, run_link_bench
+
+    result = run_link_bench(args.robot or "panda", seconds=args.seconds)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_link_bench(result))
+    return 0
+
+
 BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "ik": ("augmented IK vs plain mink", _ik),
     "bus": ("Dynamixel loop rate through the emulator", _bus),
     "tick": ("the teleop loop's stages on the demo", _tick),
+    "link": ("the leader-robot link on loopback: round trip, rate, cue onset vs in-process",
+             _link),
 }

@@ -67,6 +67,7 @@ class Engagement:
         self.steps_following_since_cmd = 0  # steps under the current command while following
         self.worst_steps_following_stale = 0  # most steps followed without a fresh command
         self.worst_target_step = 0.0  # largest change of the target in one step (rad)
+        self.worst_align_wait = 0.0  # the largest misalignment the robot held still for (rad)
 
     def command(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, now: float) -> None:
         """A fresh command (the newest of the session) arrived at `now`."""
@@ -98,6 +99,7 @@ class Engagement:
         if self.mode == "align":
             self.align_error = float(np.max(np.abs(q - self.target)))
             if self.align_error > c.align_bound_rad:
+                self.worst_align_wait = max(self.worst_align_wait, self.align_error)
                 return self.target, self._zero, self._zero
             self.mode = "ramp"
             self.engagements += 1

@@ -108,6 +108,7 @@ class RobotServer:
             "worst_hold_after_ms": e.worst_hold_after_s * 1e3,
             "worst_steps_following_stale": e.worst_steps_following_stale,
             "worst_target_step_rad": e.worst_target_step,
+            "worst_align_wait_rad": e.worst_align_wait,
             "dead_time_ms": self.config.dead_time_s * 1e3,
             "align_bound_rad": self.config.align_bound_rad, "ramp_ms": self.config.ramp_s * 1e3,
             "max_joint_speed": self.config.max_joint_speed, "dt": self.backend.dt,

@@ -38,6 +38,7 @@ class CueWatchdog:
         self.losses = 0  # times the cue faded out and the leader let go
         self.recoveries = 0  # times good states came back after a loss
         self.worst_age_armed_s = 0.0  # oldest good state while the leader was armed
+        self.worst_let_go_s = 0.0  # the good state's age when the leader let go (wall time)
 
     def update(self, now: float, good_state_time: float | None) -> float:
         """One leader tick at `now`; `good_state_time`: our time of the newest state in which
@@ -65,9 +66,10 @@ class CueWatchdog:
         if fall <= 0.0 and not self.lost:
             self.lost = True
             self.losses += 1
+            age = now - self._good_until + self.stale_s
+            self.worst_let_go_s = max(self.worst_let_go_s, age)
             log.warning("link: no fresh follower state for %.0f ms; cue faded out, leader "
-                        "torque off, the robot holds by itself",
-                        (now - self._good_until + self.stale_s) * 1e3)
+                        "torque off, the robot holds by itself", age * 1e3)
         if not self.lost:
             age = now - self._good_until + self.stale_s
             if age > self.worst_age_armed_s:
@@ -80,4 +82,5 @@ class CueWatchdog:
     def summary(self) -> dict[str, float | int]:
         return {"stale_ms": self.stale_s * 1e3, "ramp_ms": self.ramp_s * 1e3,
                 "fades": self.fades, "losses": self.losses, "recoveries": self.recoveries,
-                "worst_good_state_age_armed_ms": self.worst_age_armed_s * 1e3}
+                "worst_good_state_age_armed_ms": self.worst_age_armed_s * 1e3,
+                "worst_let_go_after_ms": self.worst_let_go_s * 1e3}

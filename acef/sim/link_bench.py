@@ -1,0 +1,208 @@
+"""`acef bench link`: the link on loopback, with a robot server in its own process.
+
+- **Round trip** at the loop's 1 kHz: the time a command takes to reach the server and its
+  state to come back, less the time the server held it (`RoundTrip`); and the one-way age of
+  the state each tick used.
+- **Sustained rate**: commands sent as fast as the leader side can, and how many the server
+  took in (a fresh server, so its count is this phase's alone).
+- **Force-cue onset** over the link vs in-process, on the demo's press, both in real time:
+  the time from the true contact force on the robot exceeding 1 N to the rendered force
+  exceeding 0.5 N. Over the link the contact is stamped by the robot server and moved onto
+  the leader's clock, so the figure includes the state's trip back. This is a minimal local
+  measure (`onset_delay`); the force-cue work's official metric is not on main yet.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from acef.errors import DeviceError
+from acef.link.client import LinkFollower
+from acef.robots.registry import get_spec
+from acef.robots.spec import RobotSpec
+from acef.sim.builder import ScriptedPlan, build_sim_teleop
+from acef.sim.demo import demo_plan
+from acef.teleop.clock import RateClock
+
+CONTACT_N, RENDERED_N = 1.0, 0.5
+PRESS_S = 4.5  # the demo's plan reaches the table at ~3 s and presses until 4.5 s
+ONSET_TRIALS = 3
+RATE_HZ = 1000.0
+
+
+def onset_delay(contact_t: np.ndarray, contact: np.ndarray, rendered_t: np.ndarray,
+                rendered: np.ndarray) -> float | None:
+    """Seconds from the first contact force > 1 N to the first rendered force > 0.5 N at or
+    after it (magnitudes); None when either never happens."""
+    touching = np.flatnonzero(contact > CONTACT_N)
+    if not touching.size:
+        return None
+    start = contact_t[touching[0]]
+    felt = np.flatnonzero((rendered > RENDERED_N) & (rendered_t >= start))
+    return float(rendered_t[felt[0]] - start) if felt.size else None
+
+
+class _Server:
+    """`acef robot-server` in a child process on a free loopback port."""
+
+    def __init__(self, robot: str):
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            self.address = f"tcp://127.0.0.1:{s.getsockname()[1]}"
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "acef.cli", "robot-server", "--robot", robot, "--bind",
+             self.address, "--json"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+            text=True)
+
+    def stop(self) -> dict:
+        self.process.send_signal(signal.SIGTERM)
+        out, _ = self.process.communicate(timeout=60)
+        if self.process.returncode != 0:
+            raise DeviceError(f"the benchmark's robot server failed (exit "
+                              f"{self.process.returncode})")
+        return json.loads(out)
+
+
+def _connect(server: _Server, spec: RobotSpec) -> LinkFollower:
+    return LinkFollower(server.address, spec, RATE_HZ, connect_timeout_s=120.0).connect()
+
+
+def _paced(link: LinkFollower, spec: RobotSpec, seconds: float) -> dict:
+    """Home targets at 1 kHz in real time: the round trip and the state's age."""
+    home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
+    clock = RateClock(RATE_HZ, realtime=True)
+    clock.start()
+    for _ in range(round(seconds * RATE_HZ)):
+        t0 = time.perf_counter()
+        link.step(home, zero, zero)
+        clock.wait(time.perf_counter() - t0)
+    return {"rtt_ms": link.round_trip.rtt.summary_ms(), "state_age_ms": link.age.summary_ms(),
+            "states": link.states.summary(), "loop": clock.summary()}
+
+
+def _sustained(spec: RobotSpec, robot: str, seconds: float) -> dict:
+    server = _Server(robot)
+    try:
+        link = _connect(server, spec)
+        home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
+        start = time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            link.step(home, zero, zero)
+        elapsed = time.perf_counter() - start
+        sent, dropped = link.sent, link.send_dropped
+        link.close()
+    finally:
+        summary = server.stop()
+    received = summary["commands"]["received"]
+    return {"seconds": elapsed, "offered_hz": (sent + dropped) / elapsed,
+            "sent_hz": sent / elapsed, "dropped_at_send": dropped,
+            "server_received_hz": received / elapsed, "server_lost": summary["commands"]["lost"],
+            "server_step_hz": summary["steps"] / summary["seconds"]}
+
+
+def _press(spec: RobotSpec, link: LinkFollower | None) -> dict:
+    """The demo's approach and press in real time; the onset of the cue and the loop's misses."""
+    system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), drive=link)
+    loop = system.loop
+    loop.clock = RateClock(1.0 / loop.dt, realtime=True)
+    n = round(PRESS_S / loop.dt)
+    rendered_t, rendered = np.zeros(n), np.zeros(n)
+    contact_t, contact = np.zeros(n), np.zeros(n)
+    loop.clock.start()
+    for i in range(n):
+        tick = loop.tick()
+        rendered_t[i] = time.perf_counter()
+        rendered[i] = math.sqrt(float(tick.feedback.force @ tick.feedback.force))
+        if link is None:
+            force = system.contact.on_robot(system.follower.data)
+            contact_t[i] = rendered_t[i]
+        else:
+            force = link.contact if link.contact.size else np.zeros(3)
+            contact_t[i] = link.state_time
+        contact[i] = math.sqrt(float(force @ force))
+    telemetry = loop.telemetry()
+    if link is not None:
+        _return_home(link, loop.ik.q, spec)
+    delay = onset_delay(contact_t, contact, rendered_t, rendered)
+    return {"onset_ms": None if delay is None else delay * 1e3,
+            "peak_contact_N": float(contact.max()), "peak_rendered_N": float(rendered.max()),
+            "deadline_misses": telemetry["deadline_misses"], "ticks": telemetry["ticks"]}
+
+
+def _return_home(link: LinkFollower, q: np.ndarray, spec: RobotSpec, seconds: float = 1.5) -> None:
+    """Bring the robot server's robot back home in joint space, for the next trial."""
+    home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
+    clock = RateClock(RATE_HZ, realtime=True)
+    clock.start()
+    n = round(seconds * RATE_HZ)
+    for k in range(1, n + 1):
+        s = 0.5 - 0.5 * math.cos(math.pi * min(1.0, 1.2 * k / n))
+        link.step(q + s * (home - q), zero, zero)
+        clock.wait(0.0)
+
+
+def _spread(values: list[float | None]) -> dict:
+    kept = [v for v in values if v is not None]
+    return {"median_ms": float(np.median(kept)) if kept else None,
+            "min_ms": min(kept) if len(kept) > 1 else None,
+            "max_ms": max(kept) if len(kept) > 1 else None, "runs_ms": values}
+
+
+def run_link_bench(robot: str = "panda", seconds: float = 3.0,
+                   trials: int = ONSET_TRIALS) -> dict:
+    spec = get_spec(robot)
+    sustained = _sustained(spec, robot, seconds)
+    server = _Server(robot)
+    try:
+        link = _connect(server, spec)
+        paced = _paced(link, spec, seconds)
+        runs: dict[str, list[dict]] = {"in_process": [], "link": []}
+        for _ in range(trials):  # alternated, so a change in the machine's load hits both
+            runs["in_process"].append(_press(spec, None))
+            runs["link"].append(_press(spec, link))
+        link_telemetry = link.telemetry()
+        link.close()
+    finally:
+        server_summary = server.stop()
+    onsets = {k: _spread([r["onset_ms"] for r in v]) for k, v in runs.items()}
+    a, b = onsets["link"]["median_ms"], onsets["in_process"]["median_ms"]
+    return {
+        "robot": spec.name, "loopback": True, "rate_hz": RATE_HZ,
+        "rtt_ms": paced["rtt_ms"], "state_age_ms": paced["state_age_ms"],
+        "paced": paced, "sustained": sustained,
+        "onset": {**onsets, "link_minus_in_process_ms": None if a is None or b is None
+                  else a - b, "trials": trials, "runs": runs,
+                  "measure": f"first true contact > {CONTACT_N} N to first rendered > "
+                             f"{RENDERED_N} N at or after it (a local helper)"},
+        "link_session": {k: link_telemetry[k] for k in ("states", "commands", "watchdog")},
+        "server": {k: server_summary[k] for k in (
+            "commands", "holds", "engagements", "worst_hold_after_ms", "steps", "seconds")},
+        "targets": {"rtt_median_ms": 0.5, "sustained_hz": 1000.0, "onset_difference_ms": 5.0},
+    }
+
+
+def format_link_bench(result: dict) -> str:
+    def ms(value: float | None) -> str:
+        return "n/a" if value is None else f"{value:.2f} ms"
+
+    rtt, age, s, o = result["rtt_ms"], result["state_age_ms"], result["sustained"], \
+        result["onset"]
+    return "\n".join([
+        f"link on loopback ({result['robot']}, leader at {result['rate_hz']:.0f} Hz):",
+        f"  round trip median {ms(rtt['median_ms'])}, p99 {ms(rtt['p99_ms'])} (n {rtt['n']}); "
+        f"state age median {ms(age['median_ms'])}, p99 {ms(age['p99_ms'])}",
+        f"  sustained: {s['sent_hz']:.0f} commands/s sent, {s['server_received_hz']:.0f}/s "
+        f"received by the server ({s['server_lost']} lost, {s['dropped_at_send']} dropped at "
+        "send)",
+        f"  cue onset (median of {o['trials']}): in-process {ms(o['in_process']['median_ms'])}, "
+        f"over the link {ms(o['link']['median_ms'])}, difference "
+        f"{ms(o['link_minus_in_process_ms'])}",
+    ])
