@@ -68,10 +68,10 @@ def test_after_a_hold_the_robot_waits_for_the_leader_then_ramps_in_without_a_jum
 def test_a_gap_below_the_dead_time_never_becomes_a_jump():
     config = EngageConfig(dead_time_s=0.1, ramp_s=0.01, max_joint_speed=2.5)
     e = Engagement(ZERO, LOWER, UPPER, config)
-    t, _, _ = run(e, 0.0, 0.1, lambda _: ZERO)
+    t, before, _ = run(e, 0.0, 0.1, lambda _: ZERO)
     e.command(np.array([0.09, 0.0, 0.0]), ZERO, ZERO, t)  # 90 ms of motion in one message
     _, targets, _ = run(e, t, 0.05)
-    steps = np.abs(np.diff([p[0] for p in targets]))
+    steps = np.abs(np.diff([p[0] for p in before[-1:] + targets]))
     assert steps.max() <= 2.5 * DT + 1e-12 and targets[-1][0] == pytest.approx(0.09)
 
 

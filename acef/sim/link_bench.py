@@ -79,12 +79,16 @@ def _paced(link: LinkFollower, spec: RobotSpec, seconds: float) -> dict:
     """Home targets at 1 kHz in real time: the round trip and the state's age."""
     home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
     clock = RateClock(RATE_HZ, realtime=True)
+    step_s = np.zeros(round(seconds * RATE_HZ))
     clock.start()
-    for _ in range(round(seconds * RATE_HZ)):
+    for i in range(step_s.size):
         t0 = time.perf_counter()
         link.step(home, zero, zero)
-        clock.wait(time.perf_counter() - t0)
+        step_s[i] = time.perf_counter() - t0
+        clock.wait(step_s[i])
     return {"rtt_ms": link.round_trip.rtt.summary_ms(), "state_age_ms": link.age.summary_ms(),
+            "step_us": {"median": float(np.median(step_s)) * 1e6,
+                        "p99": float(np.percentile(step_s, 99)) * 1e6},
             "states": link.states.summary(), "loop": clock.summary()}
 
 
@@ -198,7 +202,8 @@ def format_link_bench(result: dict) -> str:
     return "\n".join([
         f"link on loopback ({result['robot']}, leader at {result['rate_hz']:.0f} Hz):",
         f"  round trip median {ms(rtt['median_ms'])}, p99 {ms(rtt['p99_ms'])} (n {rtt['n']}); "
-        f"state age median {ms(age['median_ms'])}, p99 {ms(age['p99_ms'])}",
+        f"state age median {ms(age['median_ms'])}, p99 {ms(age['p99_ms'])}; the leader's "
+        f"step {result['paced']['step_us']['median']:.0f} µs median",
         f"  sustained: {s['sent_hz']:.0f} commands/s sent, {s['server_received_hz']:.0f}/s "
         f"received by the server ({s['server_lost']} lost, {s['dropped_at_send']} dropped at "
         "send)",
