@@ -122,6 +122,7 @@ def test_cli_defaults_are_the_librarys():
     from acef.experiments.imitation import run_imitation_experiment
     from acef.learn import evaluate, train
     from acef.record.session import record_sim
+    from acef.sim.robot_server import run_robot_server
     from acef.sim.session import run_teleop
 
     def defaults(fn):
@@ -140,7 +141,10 @@ def test_cli_defaults_are_the_librarys():
          {"task": "task", "episodes": "episodes", "robot": "robot", "seed": "seed"}),
         (parsed("record", "--out", "d"), defaults(record_sim),
          {"rate": "rate_hz", "seed": "seed", "velocity_term": "velocity_term"}),
-        (parsed("teleop"), defaults(run_teleop), {"rate": "rate_hz", "imu": "imu_port"}),
+        (parsed("teleop"), defaults(run_teleop),
+         {"rate": "rate_hz", "imu": "imu_port", "follower": "follower"}),
+        (parsed("robot-server"), defaults(run_robot_server), {"backend": "backend",
+                                                               "bind": "bind"}),
     ]
     for cli, library, names in pairs:
         for option, parameter in names.items():

@@ -12,7 +12,9 @@ target step exceeded the speed limit. Wall-clock latencies are reported by
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
 import signal
 import socket
 import subprocess
@@ -298,3 +300,85 @@ def test_no_server_is_one_clear_error():
         LinkFollower(address(free_port()), get_spec("panda"), 1e3,
                      connect_timeout_s=0.3).connect()
     assert type(err.value).__name__ == "DeviceError"
+
+
+def test_hardware_leader_lets_go_and_is_re_armed_over_a_pulled_cable(ports, tmp_path):
+    """The real Dynamixel driver on the XM430 emulator, the robot on a robot-server process:
+    a pulled cable turns the motors' torque off (the registers say so), and once the robot
+    follows again the loop re-arms them through the driver's own checks."""
+    from acef.devices.calibration import LeaderCalibration
+    from acef.devices.dynamixel import DynamixelEmulator
+    from acef.devices.leader_hw import open_leader
+    from acef.devices.leader_plant import LeaderPlant
+    from acef.ik import AugmentedIK
+    from acef.leader.sim import SimulatedLeader
+    from acef.retarget import Clutch, WorkspaceMap
+    from acef.robots.scene import TableLayout
+    from acef.sim.builder import ScriptedPlan, scripted_operator, start_tip
+    from acef.teleop.clock import RateClock
+    from acef.teleop.loop import TeleopLoop
+    from acef.teleop.session import FixedOrientation
+
+    server_port, proxy_port = ports
+    server = start_server(server_port)
+    spec = get_spec("panda")
+    ik = AugmentedIK(spec)
+    home_tcp = ik.tcp_pose()[0]
+    sim = SimulatedLeader(timestep=0.001)
+    start = sim.arm.pose_for_tip(start_tip(home_tcp, TableLayout().table_top_in_base, 1.5))
+    sim.reset(start)
+    workspace = WorkspaceMap.anchored(sim.arm.fk(start), home_tcp, 1.5)
+    operator = scripted_operator(ScriptedPlan(lambda home, table: [(60.0, home, "rest", 1.0)]),
+                                 workspace, sim.arm.fk(start), 0.0, home_tcp)
+    offsets = (0.3, 1.0, 2.0)
+    plant = LeaderPlant(sim, offsets=offsets, directions=(1, 1, 1),
+                        tip_force=lambda s: operator.force(s.tip_position, s.tip_velocity,
+                                                           0.001))
+    path = LeaderCalibration(
+        ids=(1, 2, 3), offsets=tuple(o % (2 * math.pi) for o in offsets), directions=(1, 1, 1),
+        leader_spec=sim.arm.spec.name, model_numbers=(1020,) * 3, baud=4_000_000,
+    ).save(tmp_path / "leader.json")
+    with contextlib.ExitStack() as stack:
+        proxy = stack.enter_context(FaultProxy(address(proxy_port), address(server_port)))
+        # the link first: the leader's bus watchdog runs from the moment it is armed
+        link = LinkFollower(address(proxy_port), spec, 1000.0, connect_timeout_s=60)
+        stack.callback(link.close)
+        link.connect()
+        emulator = stack.enter_context(DynamixelEmulator((1, 2, 3), plant, lockstep_s=0.001))
+        leader = stack.enter_context(open_leader(
+            emulator.port, calibration_path=path, install_signal_handlers=False,
+            latency_ms=10.0, max_failures=50, fault_budget_s=2.0))
+        loop = TeleopLoop.anchored(leader, sim.arm, FixedOrientation(), link, ik,
+                                   Clutch(workspace))
+        loop.clock = RateClock(1000.0, realtime=True)
+        loop.clock.start()
+
+        def tick_until(condition) -> None:
+            deadline = time.monotonic() + 60
+            while not condition():
+                assert time.monotonic() < deadline
+                loop.tick()
+
+        def torque(value: int) -> bool:
+            """The motors' Torque Enable registers are `value`."""
+            return all(emulator.register(i, "torque_enable") == value for i in (1, 2, 3))
+
+        # a broadcast Torque Enable has no reply: the emulator applies it a moment later, so
+        # the loop ticks on (keeping the bus watchdog fed) until the registers show it
+        tick_until(lambda: link.mode == "follow" and torque(1))
+        proxy.set(cut=True)
+        tick_until(lambda: loop.leader_off)
+        assert link.lost()
+        tick_until(lambda: torque(0))
+        proxy.set()
+        tick_until(lambda: not loop.leader_off)
+        tick_until(lambda: torque(1) and link.cue_gain() == 1.0)
+        assert not link.lost()
+        loop.stop()
+        wait_for(lambda: torque(0), timeout=5.0)
+        telemetry = loop.telemetry()["link"]
+    summary = stop_server(server)
+    assert telemetry["leader_stops"] == 1 and telemetry["watchdog"]["recoveries"] == 1
+    assert summary["holds"] == 1
+    assert_robot_safe(summary)
+    assert_leader_safe(telemetry)
