@@ -5,6 +5,8 @@
   the state each tick used.
 - **Sustained rate**: commands sent as fast as the leader side can, and how many the server
   took in (a fresh server, so its count is this phase's alone).
+- **Time to the safe state**: the cable pulled three times through `FaultProxy`; how long
+  after the last command the robot held, and after the last good state the leader let go.
 - **Force-cue onset** over the link vs in-process, on the demo's press, both in real time:
   the time from the true contact force on the robot exceeding 1 N to the rendered force
   exceeding 0.5 N. Over the link the contact is stamped by the robot server and moved onto
@@ -26,6 +28,7 @@ import numpy as np
 
 from acef.errors import DeviceError
 from acef.link.client import LinkFollower
+from acef.link.proxy import FaultProxy
 from acef.robots.registry import get_spec
 from acef.robots.spec import RobotSpec
 from acef.sim.builder import ScriptedPlan, build_sim_teleop
@@ -36,6 +39,7 @@ CONTACT_N, RENDERED_N = 1.0, 0.5
 PRESS_S = 4.5  # the demo's plan reaches the table at ~3 s and presses until 4.5 s
 ONSET_TRIALS = 3
 RATE_HZ = 1000.0
+PULLS = 3
 
 
 def onset_delay(contact_t: np.ndarray, contact: np.ndarray, rendered_t: np.ndarray,
@@ -92,7 +96,9 @@ def _paced(link: LinkFollower, spec: RobotSpec, seconds: float) -> dict:
             "states": link.states.summary(), "loop": clock.summary()}
 
 
-def _sustained(spec: RobotSpec, robot: str, seconds: float) -> dict:
+def _sustained(spec: RobotSpec, robot: str, seconds: float) -> tuple[dict, dict]:
+    """The sustained rate on a fresh server; then pulled cables through a proxy, for the
+    time each side takes to its safe state."""
     server = _Server(robot)
     try:
         link = _connect(server, spec)
@@ -103,13 +109,42 @@ def _sustained(spec: RobotSpec, robot: str, seconds: float) -> dict:
         elapsed = time.perf_counter() - start
         sent, dropped = link.sent, link.send_dropped
         link.close()
+        leader = _pull_cables(spec, server)
     finally:
         summary = server.stop()
-    received = summary["commands"]["received"]
-    return {"seconds": elapsed, "offered_hz": (sent + dropped) / elapsed,
-            "sent_hz": sent / elapsed, "dropped_at_send": dropped,
-            "server_received_hz": received / elapsed, "server_lost": summary["commands"]["lost"],
-            "server_step_hz": summary["steps"] / summary["seconds"]}
+    received = summary["commands"]["received"] - leader.pop("commands_sent")
+    sustained = {"seconds": elapsed, "offered_hz": (sent + dropped) / elapsed,
+                 "sent_hz": sent / elapsed, "dropped_at_send": dropped,
+                 "server_received_hz": received / elapsed}
+    safe = {"pulls": PULLS, "robot_holds": summary["holds"],
+            "robot_worst_hold_after_ms": summary["worst_hold_after_ms"],
+            "robot_budget_ms": summary["dead_time_ms"] + 20.0, **leader}
+    return sustained, safe
+
+
+def _pull_cables(spec: RobotSpec, server: _Server) -> dict:
+    """`PULLS` pulls of 0.5 s through a proxy, the leader paced at 1 kHz holding still."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        listen = f"tcp://127.0.0.1:{s.getsockname()[1]}"
+    time.sleep(0.2)  # the previous leader's commands have stopped: a new one may take over
+    with FaultProxy(listen, server.address) as proxy:
+        link = LinkFollower(listen, spec, RATE_HZ, connect_timeout_s=60.0).connect()
+        home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
+        clock = RateClock(RATE_HZ, realtime=True)
+        clock.start()
+        for tick in range(round((1.0 + PULLS) * RATE_HZ)):
+            if tick >= 1000 and tick % 500 == 0:  # 0.5 s pulled, 0.5 s back, from 1 s on
+                proxy.set(cut=tick % 1000 == 0)
+            t0 = time.perf_counter()
+            link.step(home, zero, zero)
+            clock.wait(time.perf_counter() - t0)
+        w = link.watchdog.summary()
+        out = {"leader_losses": w["losses"], "leader_worst_let_go_after_ms":
+               w["worst_let_go_after_ms"], "leader_budget_ms": w["stale_ms"] + w["ramp_ms"],
+               "commands_sent": proxy.counts["to_robot"].forwarded}
+        link.close()
+    return out
 
 
 def _press(spec: RobotSpec, link: LinkFollower | None) -> dict:
@@ -163,7 +198,7 @@ def _spread(values: list[float | None]) -> dict:
 def run_link_bench(robot: str = "panda", seconds: float = 3.0,
                    trials: int = ONSET_TRIALS) -> dict:
     spec = get_spec(robot)
-    sustained = _sustained(spec, robot, seconds)
+    sustained, safe_state = _sustained(spec, robot, seconds)
     server = _Server(robot)
     try:
         link = _connect(server, spec)
@@ -181,7 +216,7 @@ def run_link_bench(robot: str = "panda", seconds: float = 3.0,
     return {
         "robot": spec.name, "loopback": True, "rate_hz": RATE_HZ,
         "rtt_ms": paced["rtt_ms"], "state_age_ms": paced["state_age_ms"],
-        "paced": paced, "sustained": sustained,
+        "paced": paced, "sustained": sustained, "safe_state": safe_state,
         "onset": {**onsets, "link_minus_in_process_ms": None if a is None or b is None
                   else a - b, "trials": trials, "runs": runs,
                   "measure": f"first true contact > {CONTACT_N} N to first rendered > "
@@ -207,6 +242,10 @@ def format_link_bench(result: dict) -> str:
         f"  sustained: {s['sent_hz']:.0f} commands/s sent, {s['server_received_hz']:.0f}/s "
         f"received by the server ({s['server_lost']} lost, {s['dropped_at_send']} dropped at "
         "send)",
+        f"  pulled cable: the robot held {ms(result['safe_state']['robot_worst_hold_after_ms'])} "
+        f"after the last command at worst (budget {result['safe_state']['robot_budget_ms']:.0f}"
+        f" ms); the leader let go {ms(result['safe_state']['leader_worst_let_go_after_ms'])} "
+        f"after the last good state (budget {result['safe_state']['leader_budget_ms']:.0f} ms)",
         f"  cue onset (median of {o['trials']}): in-process {ms(o['in_process']['median_ms'])}, "
         f"over the link {ms(o['link']['median_ms'])}, difference "
         f"{ms(o['link_minus_in_process_ms'])}",
