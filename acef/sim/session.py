@@ -64,10 +64,11 @@ def run_teleop(
             stack.callback(loop.stop)
             loop.clock.start()
             return drive(loop, seconds or system.duration)
-        substeps = substeps_for(rate_hz, layout.timestep)
+        driven = link if link is not None else \
+            SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
         session = open_hardware_session(
-            stack, spec, link or SimFollower(spec, layout, substeps=substeps), leader_port,
-            imu_port, imu_kind, calibration, feedback, trigger_id, trigger_calibration,
-            accept_slow_usb, start_q=None if link is None else link.q,
+            stack, spec, driven, leader_port, imu_port, imu_kind, calibration, feedback,
+            trigger_id, trigger_calibration, accept_slow_usb,
+            start_q=None if link is None else link.q,
         )
         return drive(session.arm(), seconds)
