@@ -21,6 +21,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -71,9 +72,12 @@ def address(port: int) -> str:
 class Process:
     """A child process whose stderr is collected by a thread (reading it never blocks us)."""
 
+    started: ClassVar[list[Process]] = []  # killed after each test, whatever happened
+
     def __init__(self, *args: str):
         self.popen = subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, text=True)
+        Process.started.append(self)
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -143,6 +147,15 @@ def assert_robot_safe(server: dict) -> None:
 def assert_leader_safe(link: dict) -> None:
     assert link["watchdog"]["worst_good_state_age_armed_ms"] < (STALE_S + RAMP_S) * 1e3
     assert link["leader_stops"] == link["watchdog"]["losses"]
+
+
+@pytest.fixture(autouse=True)
+def no_process_outlives_its_test():
+    yield
+    while Process.started:
+        process = Process.started.pop()
+        if process.popen.poll() is None:
+            process.kill()
 
 
 @pytest.fixture

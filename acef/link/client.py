@@ -77,24 +77,31 @@ class LinkFollower:
 
     # -------------------------------------------------------------------- lifecycle
     def connect(self) -> LinkFollower:
-        """Say hello and wait (at most `connect_timeout_s`) for the welcome and first state."""
+        """Say hello and wait (at most `connect_timeout_s`) for the welcome and first state;
+        on failure the socket is closed (a ZeroMQ context left open blocks its collection)."""
         deadline = time.perf_counter() + self.connect_timeout_s
-        while self.welcome is None or self.states.newest < 0:
-            now = time.perf_counter()
-            if now > deadline:
-                raise DeviceError(
-                    f"no robot server answered at {self.address} within "
-                    f"{self.connect_timeout_s:g} s: start `acef robot-server --robot "
-                    f"{self.spec.name} --bind tcp://0.0.0.0:PORT` on the robot PC, and check "
-                    "the address, the port and the firewall")
-            self._say_hello(now)
-            self.socket.poll(10)
-            self._read(time.perf_counter(), on_refusal=self._refused_at_connect)
+        try:
+            while self.welcome is None or self.states.newest < 0:
+                now = time.perf_counter()
+                if now > deadline:
+                    raise DeviceError(
+                        f"no robot server answered at {self.address} within "
+                        f"{self.connect_timeout_s:g} s: start `acef robot-server --robot "
+                        f"{self.spec.name} --bind tcp://0.0.0.0:PORT` on the robot PC, and "
+                        "check the address, the port and the firewall")
+                self._say_hello(now)
+                self.socket.poll(10)
+                self._read(time.perf_counter(), on_refusal=self._refused_at_connect)
+        except BaseException:
+            self.close()
+            raise
         return self
 
     def close(self) -> None:
-        self.socket.close(linger=0)
-        self.context.term()
+        """Close the socket; safe to call twice."""
+        if not self.socket.closed:
+            self.socket.close(linger=0)
+            self.context.term()
 
     @property
     def table_top_in_base(self) -> float | None:

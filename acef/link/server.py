@@ -42,7 +42,11 @@ class RobotServer:
         self.dof = self.spec.dof
         self.address = bind
         self.context = zmq.Context()
-        self.socket = robot_socket(self.context, bind)
+        try:
+            self.socket = robot_socket(self.context, bind)
+        except BaseException:
+            self.context.term()
+            raise
         self.boot = secrets.token_hex(4)  # a restarted server is another boot
         self.lower, self.upper = backend.joint_limits()
         self.engagement = Engagement(backend.q, self.lower, self.upper, self.config)
@@ -115,8 +119,10 @@ class RobotServer:
         }
 
     def close(self) -> None:
-        self.socket.close(linger=0)
-        self.context.term()
+        """Close the socket; safe to call twice."""
+        if not self.socket.closed:
+            self.socket.close(linger=0)
+            self.context.term()
 
     # ------------------------------------------------------------------------ messages
     def _receive(self, frames: list[bytes], now: float) -> None:
