@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from acef.devices.hand.glove_calibration import open_glove_hand
 from acef.devices.imu import ImuAlignment, ImuReader, open_imu
 from acef.devices.leader_hw import DynamixelLeader, open_leader
 from acef.feedback.spring import FeedbackConfig
@@ -25,7 +27,7 @@ from acef.retarget.workspace import Clutch, WorkspaceMap
 from acef.robots.spec import RobotSpec
 from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower, OrientationSource
-from acef.teleop.loop import TeleopLoop
+from acef.teleop.loop import TeleopLoop, Tick
 
 WORKSPACE_SCALE = 1.5
 
@@ -89,13 +91,16 @@ def open_hardware_session(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    glove_port: int | None = None,
+    hand_calibration: str | None = None,
     start_q: np.ndarray | None = None,
 ) -> HardwareSession:
     """Open the IMU and the leader, check both, build the loop; arm with `session.arm()`.
 
     Devices close (torque off) when `stack` unwinds. `imu_port="sim"` keeps the tool at its
     home orientation. With `trigger_id` the trigger motor on the leader's bus is the loop's
-    gripper input. A USB adapter whose latency timer is above 1 ms is refused unless
+    gripper input; with `glove_port` a glove on that UDP port drives the robot's dexterous
+    hand (the glove profile). A USB adapter whose latency timer is above 1 ms is refused unless
     `accept_slow_usb` (then it is a warning). `start_q`: the follower's joints now, if not
     its home (a robot server's robot stays where the last session left it): the IK and the
     workspace map start there, so the first target is where the robot is.
@@ -103,6 +108,8 @@ def open_hardware_session(
     ik = AugmentedIK(spec)
     if start_q is not None:
         ik.reset(start_q)
+    hand = (open_glove_hand(stack, spec, glove_port, hand_calibration)
+            if glove_port is not None else None)
     imu: OrientationSource = (
         FixedOrientation() if imu_port == "sim"
         else ImuOrientation(stack.enter_context(open_imu(imu_kind or "", imu_port)))
@@ -117,19 +124,23 @@ def open_hardware_session(
     workspace = WorkspaceMap.anchored(leader.arm.fk(leader.read().q), ik.tcp_pose()[0],
                                       WORKSPACE_SCALE)
     loop = TeleopLoop.anchored(leader, leader.arm, imu, follower, ik, Clutch(workspace),
-                               feedback, gripper_input=leader.trigger)
+                               feedback, gripper_input=hand or leader.trigger, hand_input=hand)
     loop.clock = RateClock(1.0 / loop.dt, realtime=True)
     stack.callback(loop.stop)
     return HardwareSession(loop, leader)
 
 
-def drive(loop: TeleopLoop, seconds: float | None) -> SessionResult:
-    """Tick until `seconds` of loop time (None: until Ctrl-C); the clock must be started."""
+def drive(loop: TeleopLoop, seconds: float | None,
+          on_tick: Callable[[Tick], None] | None = None) -> SessionResult:
+    """Tick until `seconds` of loop time (None: until Ctrl-C); the clock must be started.
+    `on_tick` (e.g. a live view's `publish`) sees every tick."""
     start = time.perf_counter()
     ticks, stopped_by = 0, "time"
     try:
         while seconds is None or ticks * loop.dt < seconds:
-            loop.tick()
+            tick = loop.tick()
+            if on_tick is not None:
+                on_tick(tick)
             ticks += 1
     except KeyboardInterrupt:
         stopped_by = "interrupt"
