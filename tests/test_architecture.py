@@ -13,7 +13,7 @@ LAYERS = [
     {"errors", "robots", "metrics"},
     {"ik", "control", "leader", "retarget"},
     {"feedback", "devices"},
-    {"teleop", "operator", "inputs"},
+    {"teleop", "operator", "inputs", "link"},
     {"sim", "view"},
     {"record"},
     {"learn"},

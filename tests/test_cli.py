@@ -129,6 +129,7 @@ def test_cli_defaults_are_the_librarys():
     from acef.experiments.imitation import run_imitation_experiment
     from acef.learn import evaluate, train
     from acef.record.session import record_sim
+    from acef.sim.robot_server import run_robot_server
     from acef.sim.session import run_teleop
 
     def defaults(fn):
@@ -152,7 +153,10 @@ def test_cli_defaults_are_the_librarys():
           "operator": "operator", "successes": "successes", "max_seconds": "max_seconds"}),
         (parsed("teleop"), defaults(run_teleop), {"rate": "rate_hz", "imu": "imu_port",
                                                   "view": "view", "view_host": "view_host",
-                                                  "view_port": "view_port"}),
+                                                  "view_port": "view_port",
+                                                  "follower": "follower"}),
+        (parsed("robot-server"), defaults(run_robot_server), {"backend": "backend",
+                                                               "bind": "bind"}),
     ]
     for cli, library, names in pairs:
         for option, parameter in names.items():

@@ -82,6 +82,17 @@ def _tick(args: argparse.Namespace) -> int:
     return 0
 
 
+def _link(args: argparse.Namespace) -> int:
+    from acef.sim.link_bench import format_link_bench, run_link_bench
+
+    result = run_link_bench(args.robot or "panda", seconds=args.seconds)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_link_bench(result))
+    return 0
+
+
 def _learn(args: argparse.Namespace) -> int:
     from acef.cli.learn import learn_package
 
@@ -145,4 +156,6 @@ BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "view": ("missed deadlines without and with the live view (and a browser)", _view),
     "feedback": ("the force cue on the demo, press-hold-release and payloads (--study: "
                  "the parameter study)", _feedback),
+    "link": ("the leader-robot link on loopback: round trip, rate, cue onset vs in-process",
+             _link),
 }

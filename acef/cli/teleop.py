@@ -8,10 +8,12 @@ from acef.cli.options import (
     add_feedback,
     add_imu_kind,
     add_input,
+    add_json,
     add_robot,
     add_slow_usb,
     add_view,
     feedback_config,
+    print_json,
 )
 
 
@@ -22,6 +24,9 @@ def register(verbs: argparse._SubParsersAction) -> None:
     add_robot(teleop)
     teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
     teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
+    teleop.add_argument("--follower", default="sim",
+                        help="the robot: sim (simulated, in this process) or tcp://HOST:PORT "
+                             "of an `acef robot-server` on the robot PC")
     add_imu_kind(teleop)
     teleop.add_argument("--calibration", help="leader calibration file (default: ~/.config)")
     teleop.add_argument("--trigger-id", type=int,
@@ -41,12 +46,14 @@ def register(verbs: argparse._SubParsersAction) -> None:
     add_slow_usb(teleop)
     add_input(teleop)
     add_view(teleop)
+    add_json(teleop)
     teleop.set_defaults(run=_teleop)
 
 
 def _teleop(args: argparse.Namespace) -> int:
     import sys
 
+    from acef.cli.link import link_line
     from acef.cli.options import task_options
     from acef.errors import DeviceError, InputError, SafetyStop
     from acef.robots.registry import get_spec
@@ -62,6 +69,9 @@ def _teleop(args: argparse.Namespace) -> int:
     if args.input == "leader" and (args.task or args.task_option):
         raise InputError("--task needs --input keyboard|spacemouse (the leader's session runs "
                          "the free-space scene)")
+    if args.input != "leader" and args.follower != "sim":
+        raise InputError("--follower tcp://... needs the leader (--input leader): the keyboard "
+                         "and the SpaceMouse drive the simulated robot in this process")
     view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
         if args.input != "leader":
@@ -74,14 +84,19 @@ def _teleop(args: argparse.Namespace) -> int:
                 args.calibration, feedback_config(args), trigger_id=args.trigger_id,
                 trigger_calibration=args.trigger_calibration,
                 accept_slow_usb=args.accept_slow_usb, glove_port=args.glove,
-                hand_calibration=args.hand_calibration, **view,
+                hand_calibration=args.hand_calibration, follower=args.follower, **view,
             )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)
         return 2
+    if args.json:
+        print_json(vars(result))
+        return 0
     print(f"{result.ticks} ticks in {result.seconds:.1f} s: {result.rate_hz:.0f} Hz, "
           f"stopped by {result.stopped_by}")
     print(loop_line(result.loop))
+    if "link" in result.loop:
+        print(link_line(result.loop["link"]))
     for name, value in result.loop["stages"].items():
         print(f"  {name:<9} median {value['median_us']:7.1f} µs  p99 {value['p99_us']:7.1f} µs")
     return 0

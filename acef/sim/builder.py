@@ -39,6 +39,7 @@ from acef.sim.follower import SimFollower
 from acef.sim.glove import SimGloveStream, sim_glove_hand
 from acef.sim.rig import SimLeaderRig, SimOperator
 from acef.sim.tasks import TaskBase, make_task
+from acef.teleop.interfaces import Follower
 from acef.teleop.loop import TeleopLoop
 
 LEADER_REACH_FLOOR = 0.03  # the lowest comfortable tip height above the leader's table (m)
@@ -123,6 +124,7 @@ def build_sim_teleop(
     imu_noise_rad: float = 0.002,
     portable: bool = False,
     hand_input: str = "trigger",
+    drive: Follower | None = None,
     **task_kwargs: object,
 ) -> SimTeleop:
     """A seeded simulation: the task draws its instance, the operator its person and noise.
@@ -131,7 +133,9 @@ def build_sim_teleop(
     system, or use it as a context manager, to stop the glove's stream).
 
     With `portable` the follower simulates the model compiled from the scene's portable MJCF
-    (`model_xml`), the text a dataset stores, so replays of a recording are exact.
+    (`model_xml`), the text a dataset stores, so replays of a recording are exact. With
+    `drive` the loop drives that follower instead (a robot server's, `acef.link`): the
+    simulated one then only lends the operator its scene to plan in.
     """
     spec = get_spec(robot) if isinstance(robot, str) else robot
     if isinstance(task, str):
@@ -181,8 +185,8 @@ def build_sim_teleop(
                        seed=imu_seed)
     glove, stream = (sim_glove_hand(spec, person.grip, lambda: leader.time, glove_rng)
                      if hand_input == "glove" else (None, None))
-    loop = TeleopLoop.anchored(rig, arm, imu, follower, ik, clutch, config,
-                               gripper_input=glove or rig,
+    loop = TeleopLoop.anchored(rig, arm, imu, follower if drive is None else drive, ik, clutch,
+                               config, gripper_input=glove or rig,
                                simulated=[rig] if stream is None else [rig, stream],
                                hand_input=glove)
     return SimTeleop(

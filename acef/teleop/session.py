@@ -93,6 +93,7 @@ def open_hardware_session(
     accept_slow_usb: bool = False,
     glove_port: int | None = None,
     hand_calibration: str | None = None,
+    start_q: np.ndarray | None = None,
 ) -> HardwareSession:
     """Open the IMU and the leader, check both, build the loop; arm with `session.arm()`.
 
@@ -100,9 +101,13 @@ def open_hardware_session(
     home orientation. With `trigger_id` the trigger motor on the leader's bus is the loop's
     gripper input; with `glove_port` a glove on that UDP port drives the robot's dexterous
     hand (the glove profile). A USB adapter whose latency timer is above 1 ms is refused unless
-    `accept_slow_usb` (then it is a warning).
+    `accept_slow_usb` (then it is a warning). `start_q`: the follower's joints now, if not
+    its home (a robot server's robot stays where the last session left it): the IK and the
+    workspace map start there, so the first target is where the robot is.
     """
     ik = AugmentedIK(spec)
+    if start_q is not None:
+        ik.reset(start_q)
     hand = (open_glove_hand(stack, spec, glove_port, hand_calibration)
             if glove_port is not None else None)
     imu: OrientationSource = (
