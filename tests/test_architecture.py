@@ -12,7 +12,7 @@ import acef
 LAYERS = [
     {"errors", "robots", "metrics"},
     {"ik", "control", "leader", "retarget"},
-    {"feedback", "devices"},
+    {"feedback", "devices", "followers"},
     {"teleop", "operator"},
     {"sim"},
     {"record"},

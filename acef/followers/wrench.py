@@ -1,0 +1,166 @@
+"""The force cue on a stiff robot: the contact force estimated from the robot's own joint
+torques, rendered as the tracking error a compliant follower would have had.
+
+The paper's cue is the tracking error of a *soft* follower. A position-servoed arm (xArm in
+servo mode, UR servoJ) barely deviates: it pushes as hard as its motors allow. What it does
+report are its joint torques, so
+
+    J(q)ᵀ·W_env = τ_model(q, q̇, q̈) − τ_measured
+
+where τ_model is the arm's inverse dynamics in free space (MuJoCo's `mj_inverse` on acef's model
+of the arm and its gripper) and W_env the wrench the environment exerts on the tool (solved by
+damped least squares at the TCP). Its force part F, past a dead band that swallows the model's
+error, becomes a virtual deflection: the follower reports its TCP at x + F/k_cue, where a
+spring of stiffness k_cue pushed by F would be. The loop's Δee then is −F/k_cue in contact, and
+the same virtual-spring renderer turns it into the felt force. So on this robot the cue means
+"the arm is pushing on something with F", scaled by 1/k_cue — not "the arm lags its target".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from acef.errors import InputError
+from acef.robots.model import RobotIndex, as_slice, build_arm
+from acef.robots.spec import RobotSpec
+
+FRICTION_SPEED = 0.01  # rad/s: below this a joint's friction is not yet sliding friction
+
+
+@dataclass(frozen=True)
+class CueConfig:
+    """`stiffness`: N/m, the contact force that reads as 1 m of lag (1000: 10 N ≈ 1 cm, where
+    the default factor reaches 1). `deadband`: N of estimate treated as no contact."""
+
+    stiffness: float = 1000.0
+    deadband: float = 2.0
+    damping: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.stiffness) and self.stiffness > 0):
+            raise InputError(f"cue stiffness must be a positive number (N/m), got {self.stiffness}")
+        if not (math.isfinite(self.deadband) and self.deadband >= 0):
+            raise InputError(f"cue deadband must be >= 0 (N), got {self.deadband}")
+
+
+class ArmModel:
+    """The arm and its gripper alone, base at the origin: FK, Jacobian and inverse dynamics.
+
+    Contacts and limits are off: τ_model is the torque of free motion, so everything the
+    environment does shows up in the difference.
+    """
+
+    def __init__(self, spec: RobotSpec):
+        self.spec = spec
+        self.model = build_arm(spec, with_gripper=True).compile()
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        self.data = mujoco.MjData(self.model)
+        self.index = RobotIndex.find(self.model, spec)
+        self._qpos, self._dof = as_slice(self.index.qpos), as_slice(self.index.dof)
+        self.friction = self.model.dof_frictionloss[self._dof].copy()
+        self._jacp = np.zeros((3, self.model.nv))
+        self._jacr = np.zeros((3, self.model.nv))
+        self.data.qpos[self._qpos] = spec.home
+        mujoco.mj_forward(self.model, self.data)
+
+    def update(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Set the state; returns τ_model (arm joints): inverse dynamics plus the joints' dry
+        friction while they move (smoothed below `FRICTION_SPEED`; at rest friction can hold
+        anything up to its limit, which the dead band must cover). FK and Jacobian follow."""
+        self.data.qpos[self._qpos] = q
+        self.data.qvel[self._dof] = qd
+        self.data.qacc[:] = 0.0
+        self.data.qacc[self._dof] = qdd
+        mujoco.mj_inverse(self.model, self.data)
+        friction = self.friction * np.tanh(np.asarray(qd) / FRICTION_SPEED)
+        return self.data.qfrc_inverse[self._dof] + friction
+
+    def tcp_position(self) -> np.ndarray:
+        return self.data.site_xpos[self.index.tcp_site].copy()
+
+    def jacobian(self) -> np.ndarray:
+        """The TCP's 6×n Jacobian (linear rows first) on the arm joints, at the last update."""
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.index.tcp_site)
+        return np.vstack((self._jacp[:, self._dof], self._jacr[:, self._dof]))
+
+
+class ContactEstimate:
+    """W_env from measured joint torques, at the TCP; `update` gives its linear part, the
+    contact force on the robot (N, base frame).
+
+    The raw estimate is a median over the last `window` reports before the bias and the dead
+    band: a jerk of the arm between two reports puts an inertial torque in one report that
+    positions sampled at 100 Hz cannot explain, a one-frame spike that contact never is.
+    """
+
+    def __init__(self, config: CueConfig | None = None, window: int = 5):
+        self.config = config or CueConfig()
+        self.window = window
+        self.bias = np.zeros(3)
+        self._recent: list[np.ndarray] = []
+
+    def raw(self, tau_measured: np.ndarray, tau_model: np.ndarray,
+            jacobian: np.ndarray) -> np.ndarray:
+        """One report's force: solve Jᵀ·W = τ_model − τ_measured (damped least squares)."""
+        residual = tau_model - np.asarray(tau_measured, dtype=float)
+        jjt = jacobian @ jacobian.T
+        jjt[np.diag_indices(6)] += self.config.damping
+        return np.linalg.solve(jjt, jacobian @ residual)[:3]
+
+    def update(self, raw: np.ndarray) -> np.ndarray:
+        """The newest report's raw force in; the contact force out (median, bias, dead band
+        — a soft one, so the cue does not step where the estimate crosses it)."""
+        self._recent.append(raw)
+        del self._recent[: -self.window]
+        f = np.median(self._recent, axis=0) - self.bias
+        norm = float(np.sqrt(f @ f))
+        if norm <= self.config.deadband:
+            return np.zeros(3)
+        return f * ((norm - self.config.deadband) / norm)
+
+    def deflection(self, force: np.ndarray) -> np.ndarray:
+        """Where a spring of stiffness k_cue pushed by `force` would put the TCP (m)."""
+        return force / self.config.stiffness
+
+
+class ReportDerivatives:
+    """q̇ and q̈ from positions a robot reports at a fixed `period` (s) without timestamps,
+    low-passed with time constant `tau` (s).
+
+    Each report is placed on the robot's frame clock: the frame after the previous one, or
+    later when reports were dropped, by its arrival time against a clock that follows the
+    arrivals slowly. The host's scheduling jitter (a late report, then an early one) is not
+    the robot's motion, and must not become a spike in q̈.
+    """
+
+    def __init__(self, q0: np.ndarray, period: float, tau: float = 0.01,
+                 clock_gain: float = 0.02):
+        self.period = period
+        self.tau = tau
+        self.clock_gain = clock_gain
+        self.q = np.array(q0, dtype=float)
+        self.qd = np.zeros_like(self.q)
+        self.qdd = np.zeros_like(self.q)
+        self.frame = 0
+        self.origin: float | None = None  # arrival time of frame 0 on the followed clock
+
+    def update(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        q = np.asarray(q, dtype=float)
+        if self.origin is None:
+            self.q[:] = q
+            self.origin = t
+            return self.qd, self.qdd
+        frame = max(self.frame + 1, round((t - self.origin) / self.period))
+        self.origin += self.clock_gain * (t - (self.origin + frame * self.period))
+        dt = (frame - self.frame) * self.period
+        self.frame = frame
+        alpha = dt / (dt + self.tau)
+        qd = self.qd + alpha * ((q - self.q) / dt - self.qd)
+        self.qdd = self.qdd + alpha * ((qd - self.qd) / dt - self.qdd)
+        self.qd = qd
+        self.q[:] = q
+        return self.qd, self.qdd
