@@ -10,7 +10,7 @@ $(BIN)/acef: pyproject.toml
 	@command -v $(PY) >/dev/null 2>&1 || { echo "error: $(PY) not found; install Python 3.11 or run 'make PY=/path/to/python3.11'"; exit 1; }
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -e ".[dev,learn]"
+	$(BIN)/pip install -q -e ".[dev,learn,franka]"
 	# robosuite only supplies robot model files: install it without its dependencies, never import it.
 	$(BIN)/pip install -q --no-deps $(ROBOSUITE)
 	touch $(BIN)/acef

@@ -118,13 +118,18 @@ class MotionGuard:
             goal = self.start + (3 * s * s - 2 * s * s * s) * (goal - self.start)
         self.elapsed += dt
         error = goal - self.command
-        brake = np.sqrt(2.0 * lim.max_accel * np.abs(error))
-        wanted = np.clip(error / dt, -np.minimum(lim.max_speed, brake),
-                         np.minimum(lim.max_speed, brake))
+        wanted = np.clip(error / dt, -lim.max_speed, lim.max_speed)
+        # the fastest speed from which whole steps of max_accel·dt still stop at the goal:
+        # n steps of braking cover a·dt²·n(n+1)/2
+        unit = lim.max_accel * dt * dt
+        brake = lim.max_accel * dt * 0.5 * (np.sqrt(1.0 + 8.0 * np.abs(error) / unit) - 1.0)
+        wanted = np.clip(wanted, -brake, brake)
         change = np.clip(wanted - self.velocity, -lim.max_accel * dt, lim.max_accel * dt)
         velocity = self.velocity + change
-        overshoot = (velocity * error > 0) & (np.abs(velocity * dt) > np.abs(error))
-        velocity[overshoot] = error[overshoot] / dt
+        exact = error / dt  # land on the goal where that is within the acceleration bound
+        land = ((velocity * error > 0) & (np.abs(velocity * dt) > np.abs(error))
+                & (np.abs(exact - self.velocity) <= lim.max_accel * dt))
+        velocity[land] = exact[land]
         self.velocity = velocity
         step = velocity * dt
         self.command = np.clip(self.command + step, self.lower, self.upper)
@@ -133,5 +138,6 @@ class MotionGuard:
 
     def stopping_point(self) -> np.ndarray:
         """Where the command comes to rest braking at `max_accel`: the target that holds."""
-        reach = self.velocity * np.abs(self.velocity) / (2.0 * self.limits.max_accel)
+        a_dt = self.limits.max_accel * self.dt
+        reach = self.velocity * (np.abs(self.velocity) + a_dt) / (2.0 * self.limits.max_accel)
         return np.clip(self.command + reach, self.lower, self.upper)

@@ -12,12 +12,33 @@ from __future__ import annotations
 import contextlib
 import importlib
 import multiprocessing as mp
+import random
+import socket
 from types import TracebackType
 from typing import Any
 
 from acef.errors import DeviceError
 
 START_TIMEOUT_S = 60.0  # a fresh interpreter imports numpy, mujoco and acef, then compiles
+
+
+def loopback_host(*ports: int) -> str:
+    """A loopback address (127.x.y.z) where `ports` are free: emulators that must keep a
+    robot's fixed port numbers (the xArm's 30003, RTDE's 30004) run side by side this way."""
+    rng = random.Random()
+    for _ in range(100):
+        host = f"127.{rng.randint(1, 254)}.{rng.randint(0, 255)}.{rng.randint(1, 254)}"
+        probes = [socket.socket(socket.AF_INET, socket.SOCK_STREAM) for _ in ports]
+        try:
+            for probe, port in zip(probes, ports, strict=True):
+                probe.bind((host, port))
+            return host
+        except OSError:
+            continue
+        finally:
+            for probe in probes:
+                probe.close()
+    raise DeviceError(f"no loopback address with ports {ports} free")
 
 
 def _serve(conn: Any, target: str, kwargs: dict) -> None:
