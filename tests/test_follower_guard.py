@@ -18,7 +18,8 @@ LOWER, UPPER = -np.full(3, 2.0), np.full(3, 2.0)
 
 
 def _guard(limits: MotionLimits | None = None, q0=(0.0, 0.0, 0.0)) -> MotionGuard:
-    guard = MotionGuard(np.array(q0), LOWER, UPPER, DT, limits or MotionLimits(ramp_s=0.0))
+    guard = MotionGuard(np.array(q0), LOWER, UPPER, DT,
+                        limits or MotionLimits(ramp_s=0.0, smoothing_s=0.0))
     guard.check_start(np.array(q0), np.array(q0))
     return guard
 
@@ -37,7 +38,7 @@ def test_refuses_to_start_beyond_the_bound_and_names_the_joint():
 
 
 def test_each_step_respects_the_speed_and_acceleration_bounds():
-    limits = MotionLimits(max_speed=1.0, max_accel=10.0, ramp_s=0.0)
+    limits = MotionLimits(max_speed=1.0, max_accel=10.0, ramp_s=0.0, smoothing_s=0.0)
     commands = _run(_guard(limits), [1.5, -1.0, 0.2], 600)
     velocity = np.diff(np.vstack([np.zeros(3), commands]), axis=0) / DT
     assert np.max(np.abs(velocity)) <= 1.0 + 1e-9
@@ -46,19 +47,20 @@ def test_each_step_respects_the_speed_and_acceleration_bounds():
 
 
 def test_brakes_in_time_instead_of_overshooting():
-    commands = _run(_guard(MotionLimits(max_speed=1.0, max_accel=5.0, ramp_s=0.0)),
+    commands = _run(_guard(MotionLimits(max_speed=1.0, max_accel=5.0, ramp_s=0.0, smoothing_s=0.0)),
                     [0.5, 0.0, 0.0], 400)
     assert commands[:, 0].max() <= 0.5 + 5.0 * DT * DT  # within one acceleration quantum
 
 
 def test_late_periods_count_but_never_as_a_leap():
-    guard = _guard(MotionLimits(max_speed=1.0, max_accel=1e6, ramp_s=0.0))
+    guard = _guard(MotionLimits(max_speed=1.0, max_accel=1e6, ramp_s=0.0, smoothing_s=0.0))
     first = guard.next(np.array([1.0, 0, 0]), elapsed=0.1)  # a 100 ms stall
     assert first[0] == pytest.approx(3 * DT * 1.0)  # counted as 3 periods at most
 
 
 def test_ramp_starts_slowly_from_the_robot():
-    limits = MotionLimits(max_speed=10.0, max_accel=1e6, ramp_s=1.0, start_bound=1.0)
+    limits = MotionLimits(max_speed=10.0, max_accel=1e6, ramp_s=1.0, start_bound=1.0,
+                          smoothing_s=0.0)
     guard = _guard(limits)
     commands = _run(guard, [0.8, 0.0, 0.0], round(1.0 / DT))
     steps = np.diff(commands[:, 0])
@@ -66,8 +68,20 @@ def test_ramp_starts_slowly_from_the_robot():
     assert commands[-1, 0] == pytest.approx(0.8, abs=0.01)
 
 
+def test_smoothing_takes_the_jitter_out_of_a_noisy_target():
+    rng = np.random.default_rng(0)
+    noisy = 0.2 + rng.normal(0.0, 0.002, (500, 3))
+    smooth = _guard(MotionLimits(max_speed=5.0, max_accel=1e3, ramp_s=0.0, smoothing_s=0.03))
+    raw = _guard(MotionLimits(max_speed=5.0, max_accel=1e3, ramp_s=0.0, smoothing_s=0.0))
+    a = np.array([smooth.next(t) for t in noisy])[250:]
+    b = np.array([raw.next(t) for t in noisy])[250:]
+    assert np.std(np.diff(a, axis=0)) < 0.3 * np.std(np.diff(b, axis=0))
+    assert np.mean(a) == pytest.approx(0.2, abs=0.002)
+
+
 def test_targets_are_clamped_inside_the_joint_limits():
-    commands = _run(_guard(MotionLimits(max_speed=5.0, ramp_s=0.0)), [5.0, -5.0, 0.0], 800)
+    commands = _run(_guard(MotionLimits(max_speed=5.0, ramp_s=0.0, smoothing_s=0.0)),
+                    [5.0, -5.0, 0.0], 800)
     margin = MotionLimits().limit_margin
     assert commands[:, 0].max() == pytest.approx(2.0 - margin)
     assert commands[:, 1].min() == pytest.approx(-2.0 + margin)
@@ -83,7 +97,7 @@ def test_a_nonfinite_target_raises_and_is_never_returned():
 
 
 def test_stopping_point_is_where_braking_ends():
-    guard = _guard(MotionLimits(max_speed=1.0, max_accel=4.0, ramp_s=0.0))
+    guard = _guard(MotionLimits(max_speed=1.0, max_accel=4.0, ramp_s=0.0, smoothing_s=0.0))
     _run(guard, [2.0, 0.0, 0.0], 200)  # cruising at 1 rad/s
     stop = guard.stopping_point()
     commands = _run(guard, stop, 300)

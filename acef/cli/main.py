@@ -12,10 +12,10 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 
-from acef.cli import bench, data, demo, experiment, hardware, learn, robots, teleop
+from acef.cli import bench, data, demo, emulate, experiment, hardware, learn, robots, teleop
 from acef.errors import AcefError
 
-VERB_GROUPS = (robots, demo, data, learn, teleop, hardware, experiment, bench)
+VERB_GROUPS = (robots, demo, data, learn, teleop, hardware, emulate, experiment, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

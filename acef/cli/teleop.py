@@ -8,10 +8,17 @@ from acef.cli.options import add_feedback, add_imu_kind, add_robot, add_slow_usb
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.followers import BACKENDS
     from acef.sim.session import HARDWARE_RATE_HZ
 
     teleop = verbs.add_parser("teleop", help="the closed loop on real or simulated parts")
     add_robot(teleop)
+    teleop.add_argument("--backend", choices=["sim", *BACKENDS], default="sim",
+                        help="the follower: sim (simulated) or a real robot in this process "
+                             "(README 'Real robots')")
+    teleop.add_argument("--ip", help="the real robot's controller address (--backend)")
+    teleop.add_argument("--port", type=int,
+                        help="the controller's command port, if not the vendor's (an emulator)")
     teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
     teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
     add_imu_kind(teleop)
@@ -43,6 +50,7 @@ def _teleop(args: argparse.Namespace) -> int:
             args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
             args.calibration, feedback_config(args), trigger_id=args.trigger_id,
             trigger_calibration=args.trigger_calibration, accept_slow_usb=args.accept_slow_usb,
+            backend=args.backend, robot_ip=args.ip, robot_port=args.port,
         )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)

@@ -9,7 +9,8 @@ arm, and a NaN is a NaN. `MotionGuard` turns the stream into commands the robot 
 - it ramps from the robot's joints to the stream over `ramp_s`;
 - each command moves at most `max_speed·dt` from the last and changes speed by at most
   `max_accel·dt`, braking in time to stop at the target (no overshoot from the bound);
-- targets are clamped inside the joint limits;
+- targets are clamped inside the joint limits and low-passed over `smoothing_s` (the IK's
+  jitter — IMU noise — would otherwise shake a stiff servo);
 - a non-finite target stops it (`NonFiniteTarget`): nothing non-finite is ever sent.
 """
 
@@ -48,14 +49,17 @@ class MotionLimits:
     max_accel: float = 10.0
     ramp_s: float = 1.0
     limit_margin: float = 0.02
+    smoothing_s: float = 0.03
 
     def __post_init__(self) -> None:
         for name in ("start_bound", "max_speed", "max_accel"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InputError(f"motion limit {name} must be a positive number, got {value}")
-        if not (math.isfinite(self.ramp_s) and self.ramp_s >= 0):
-            raise InputError(f"motion limit ramp_s must be >= 0, got {self.ramp_s}")
+        for name in ("ramp_s", "smoothing_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"motion limit {name} must be >= 0, got {value}")
 
 
 MAX_LATE = 3.0  # a late period counts up to this many periods: no leap after a stall
@@ -77,6 +81,7 @@ class MotionGuard:
         self.upper = np.asarray(upper, dtype=float) - margin
         self.start = q_robot.copy()
         self.command = q_robot.copy()
+        self.smoothed = q_robot.copy()
         self.velocity = np.zeros_like(q_robot)
         self.elapsed = 0.0
         self.started = False
@@ -97,6 +102,7 @@ class MotionGuard:
             )
         self.start = np.asarray(q_robot, dtype=float).copy()
         self.command = self.start.copy()
+        self.smoothed = self.start.copy()
         self.velocity[:] = 0.0
         self.elapsed = 0.0
         self.started = True
@@ -113,6 +119,9 @@ class MotionGuard:
         lim = self.limits
         dt = self.dt if elapsed is None else min(max(elapsed, self.dt), MAX_LATE * self.dt)
         goal = np.clip(q_target, self.lower, self.upper)
+        if lim.smoothing_s > 0:
+            self.smoothed += (dt / (dt + lim.smoothing_s)) * (goal - self.smoothed)
+            goal = self.smoothed
         if self.elapsed < lim.ramp_s:
             s = self.elapsed / lim.ramp_s
             goal = self.start + (3 * s * s - 2 * s * s * s) * (goal - self.start)

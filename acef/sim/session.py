@@ -3,23 +3,42 @@
 `--leader PORT` opens the Dynamixel leader through its calibration (`open_hardware_session`:
 every device checked, the motors armed last); `--leader sim` puts the simulated operator on
 the simulated leader and runs the demo's plan in real time. The follower is the simulated
-robot, stepping `substeps_for(rate)` physics steps per tick.
+robot, stepping `substeps_for(rate)` physics steps per tick, or with `backend` a real robot
+in this process (`acef.followers`: `xarm` at `robot_ip`). A real robot must stand at its home
+for the simulated operator (the first target is there); the real leader's workspace is anchored
+where the robot stands. On a real robot the simulated operator follows `touch_plan` (onto the
+table slowly) and holds still while it feels more than `REAL_PAUSE_N`: a position-servoed arm
+pushes as hard as its motors allow, and would stop on a collision error otherwise.
 """
 
 from __future__ import annotations
 
 import contextlib
 
+import numpy as np
+
 from acef.feedback.spring import FeedbackConfig
+from acef.followers import open_follower
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
+from acef.sim.builder import RobotWaypoints, ScriptedPlan, build_sim_teleop
 from acef.sim.demo import demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
+from acef.teleop.loop import TeleopLoop
 from acef.teleop.session import SessionResult, drive, open_hardware_session
 
 HARDWARE_RATE_HZ = 500.0  # the leader's bus tops out near 700 Hz (`acef bench bus`)
+REAL_PAUSE_N = 0.5  # felt force (N) at which the simulated operator holds still on a real robot
+
+
+def touch_plan(home: np.ndarray, table: float) -> RobotWaypoints:
+    """For a real, stiff robot: down to the table fast, onto it at ≈ 5 mm/s, then up."""
+    c = np.array([home[0], 0.0, table])
+    z = np.array([0.0, 0.0, 0.01])
+    steps = [(1.0, home, "rest"), (3.0, c + 3 * z, "approach"), (10.0, c - 2 * z, "contact"),
+             (2.0, c + 10 * z, "lift"), (2.0, home, "home")]
+    return [(d, np.asarray(p, dtype=float), label, 1.0) for d, p, label in steps]
 
 
 def run_teleop(
@@ -34,23 +53,36 @@ def run_teleop(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    backend: str = "sim",
+    robot_ip: str | None = None,
+    robot_port: int | None = None,
 ) -> SessionResult:
     """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware)."""
     spec = get_spec(robot)
-    if leader_port == "sim":
-        system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), feedback=feedback)
-        loop = system.loop
-        loop.clock = RateClock(1.0 / loop.dt, realtime=True)
-        try:
+    with contextlib.ExitStack() as stack:
+        real = None
+        if backend != "sim":
+            real = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate_hz)
+            stack.callback(real.close)
+        if leader_port == "sim":
+            plan = (ScriptedPlan(touch_plan, pause_threshold=REAL_PAUSE_N) if real
+                    else ScriptedPlan(demo_plan()))
+            system = build_sim_teleop(spec, plan, feedback=feedback)
+            loop = system.loop
+            if real is not None:
+                loop = TeleopLoop.anchored(loop.leader, loop.arm, loop.imu, real, loop.ik,
+                                           loop.clutch, system.feedback,
+                                           gripper_input=system.rig, simulated=[system.rig])
+            loop.clock = RateClock(1.0 / loop.dt, realtime=True)
+            stack.callback(loop.stop)
             loop.clock.start()
             return drive(loop, seconds or system.duration)
-        finally:
-            loop.stop()
-    layout = TableLayout()
-    follower = SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
-    with contextlib.ExitStack() as stack:
+        layout = TableLayout()
+        follower = real or SimFollower(spec, layout, substeps=substeps_for(rate_hz,
+                                                                         layout.timestep))
         session = open_hardware_session(
             stack, spec, follower, leader_port, imu_port, imu_kind, calibration, feedback,
             trigger_id, trigger_calibration, accept_slow_usb,
+            start_q=None if real is None else real.q,
         )
         return drive(session.arm(), seconds)

@@ -89,15 +89,20 @@ def open_hardware_session(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    start_q: np.ndarray | None = None,
 ) -> HardwareSession:
     """Open the IMU and the leader, check both, build the loop; arm with `session.arm()`.
 
     Devices close (torque off) when `stack` unwinds. `imu_port="sim"` keeps the tool at its
     home orientation. With `trigger_id` the trigger motor on the leader's bus is the loop's
     gripper input. A USB adapter whose latency timer is above 1 ms is refused unless
-    `accept_slow_usb` (then it is a warning).
+    `accept_slow_usb` (then it is a warning). `start_q`: the follower's joints now, if not
+    its home (a real robot stays where it was left): the IK and the workspace map start
+    there, so the first target is where the robot is.
     """
     ik = AugmentedIK(spec)
+    if start_q is not None:
+        ik.reset(start_q)
     imu: OrientationSource = (
         FixedOrientation() if imu_port == "sim"
         else ImuOrientation(stack.enter_context(open_imu(imu_kind or "", imu_port)))

@@ -18,7 +18,7 @@ taking effect at `set_state(0)`; in servo mode (1) only the latest `set_servo_an
 counts, followed by a stiff joint servo; errors stop the arm (state 4) and latch until
 `clean_error`: joint limit (23), speed over the limit (24, a target step faster than
 `max_joint_speed`), feedback speed (30) and collision (31, external joint torque over
-`collision_torque`, seen through the drives' filter). `raise_error(code)` injects any code,
+`collision_torque` sustained over ~50 ms). `raise_error(code)` injects any code,
 `drop_link()` cuts every connection.
 The estimated joint torques are the torques the servo applied, low-passed as a drive's
 estimate is, plus seeded noise.
@@ -30,7 +30,6 @@ of your own (127.0.0.x) to run several emulators side by side.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import math
 import socket
@@ -69,6 +68,7 @@ SERVO_MODE = 1
 MAX_SERVO_HZ = 250.0
 MAX_INTERPOLATION_S = 0.05  # a late command is reached within this, not spread over the gap
 TORQUE_FILTER_S = 0.01  # the drives' torque estimate is low-passed (current sensing, filter)
+COLLISION_FILTER_S = 0.05  # collision detection looks at a sustained excess, not an impact
 
 
 class XArmServo:
@@ -291,9 +291,9 @@ class XArmEmulator:
     def _watch(self, plant: ArmPlant) -> None:
         """After each physics step: the torque estimate, and what the controller's monitors
         would trip on."""
-        alpha = plant.dt / (plant.dt + TORQUE_FILTER_S)
-        self._torque += alpha * (plant.tau - self._torque)
-        self._external += alpha * (plant.external_torque() - self._external)
+        self._torque += (plant.dt / (plant.dt + TORQUE_FILTER_S)) * (plant.tau - self._torque)
+        self._external += (plant.dt / (plant.dt + COLLISION_FILTER_S)) * (
+            plant.external_torque() - self._external)
         self._steps += 1
         if self._steps % self._report_every == 0:
             self._publish(self.report_frame())
@@ -503,23 +503,3 @@ def _read_exactly(client: socket.socket, n: int) -> bytes | None:
         chunks.append(chunk)
         got += len(chunk)
     return b"".join(chunks)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m acef.followers.xarm_emulator --robot xarm7 --port 50200`: serve until Ctrl-C."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robot", default="xarm7", choices=["xarm6", "xarm7"])
-    parser.add_argument("--host", default="127.0.0.1")
-    parser.add_argument("--port", type=int, default=50200, help="the command port (502 on an arm)")
-    args = parser.parse_args(argv)
-    with XArmEmulator(args.robot, args.host, args.port) as emulator:
-        print(f"xArm emulator ({args.robot}) on {args.host}: commands {emulator.control_port}, "
-              f"report {emulator.report_port}", flush=True)
-        with contextlib.suppress(KeyboardInterrupt):
-            while True:
-                time.sleep(1.0)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
