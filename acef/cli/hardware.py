@@ -21,6 +21,10 @@ def register(verbs: argparse._SubParsersAction) -> None:
     doctor.add_argument("--leader", help="serial port of the leader")
     doctor.add_argument("--imu", help="serial port of the IMU")
     add_imu_kind(doctor)
+    doctor.add_argument("--robot-ip", help="an xArm controller's address: reachable, "
+                        "firmware, mode, state, errors")
+    doctor.add_argument("--robot-port", type=int,
+                        help="its command port, if not 502 (an emulator)")
     add_json(doctor)
     doctor.set_defaults(run=_doctor)
 
@@ -39,6 +43,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 def _doctor(args: argparse.Namespace) -> int:
     from acef.devices.doctor import exit_code, format_report, report_json, run_doctor
 
-    checks = run_doctor(args.leader, args.imu, args.imu_kind)
+    checks = run_doctor(args.leader, args.imu, args.imu_kind, robot_ip=args.robot_ip,
+                        robot_port=args.robot_port)
     print(report_json(checks) if args.json else format_report(checks))
     return exit_code(checks)

@@ -13,6 +13,7 @@ import importlib
 import json
 import os
 import re
+import socket
 import subprocess
 import sys
 import time
@@ -29,10 +30,12 @@ from acef.devices.calibration import CalibrationError, load_calibration
 from acef.devices.commands import calibrate_command, doctor_command
 from acef.devices.dynamixel import control_table as ct
 from acef.devices.dynamixel.bus import BusError, DynamixelBus, check_latency_timer
+from acef.errors import DeviceError
 
 Status = Literal["ok", "warn", "fail"]
 
-PACKAGES = ("numpy", "mujoco", "mink", "dynamixel-sdk", "pyserial")
+PACKAGES = ("numpy", "mujoco", "mink", "dynamixel-sdk", "pyserial", "xarm-python-sdk",
+            "ur-rtde")
 RENDER_BACKENDS = ("egl", "osmesa")
 RENDER_TIMEOUT_S = 60.0
 MIN_LOOP_HZ = 400.0  # the haptic loop's floor; FACTR refuses below 500 Hz
@@ -76,6 +79,8 @@ def run_doctor(
     rate_seconds: float = 1.0,
     calibration_path: str | Path | None = None,
     render: bool = True,
+    robot_ip: str | None = None,
+    robot_port: int | None = None,
 ) -> list[Check]:
     """All checks, in the order a user should fix them (a failed leader port skips the rest)."""
     checks = [check_python(), *check_packages()]
@@ -87,6 +92,8 @@ def run_doctor(
         checks.extend(check_leader(leader_port, leader_ids, leader_baud, rate_seconds))
     if imu_port is not None:
         checks.append(check_imu(imu_port, imu_kind))
+    if robot_ip is not None:
+        checks.extend(check_xarm(robot_ip, robot_port))
     return checks
 
 
@@ -395,6 +402,99 @@ def check_imu(port: str, kind: str | None, seconds: float = 0.5) -> Check:
     rate = (last.seq - first.seq) / (last.t - first.t)
     return Check("imu", "ok", f"{kind} on {port}: frames arrive at {rate:.0f} Hz",
                  data={"rate_hz": rate})
+
+
+# ---------------------------------------------------------------------------- robot arm
+MIN_XARM_FIRMWARE = (1, 8, 0)  # servo mode with the real-time report as acef uses them
+
+
+def _reachable(ip: str, port: int, timeout_s: float = 1.0) -> str:
+    """'' when a TCP connection to ip:port opens, else why not."""
+    try:
+        with socket.create_connection((ip, port), timeout=timeout_s):
+            return ""
+    except OSError as exc:
+        return str(exc) or type(exc).__name__
+
+
+def check_xarm(ip: str, port: int | None = None) -> list[Check]:
+    """An xArm controller at `ip`: reachable (commands and the 30003 report), its firmware and
+    arm, its mode and state, and its errors and warnings, each with the fix. Read-only: the
+    arm is not enabled and does not move."""
+    from acef.followers import xarm
+
+    command_port = xarm.CONTROL_PORT if port is None else port
+    where = f"{ip}:{command_port}"
+    checks = []
+    for name, p in (("robot commands", command_port), ("robot report", xarm.REPORT_PORT)):
+        why = _reachable(ip, p)
+        if why:
+            checks.append(Check(name, "fail", f"{ip}:{p} does not answer ({why})",
+                                f"check that the controller box is on, the Ethernet cable, and "
+                                f"that this PC is on the robot's subnet (`ping {ip}`); the "
+                                "robot's IP is on the controller box's label"))
+            return checks
+        checks.append(Check(name, "ok", f"{ip}:{p} answers"))
+    try:
+        api = xarm.open_api(ip, port)
+    except DeviceError as exc:
+        checks.append(Check("robot controller", "fail", str(exc), "power-cycle the controller"))
+        return checks
+    try:
+        version = api.version_number
+        detail = f"xArm {api.axis} joints, firmware v{'.'.join(map(str, version))} at {where}"
+        data = {"axis": api.axis, "firmware": list(version)}
+        if tuple(version) < MIN_XARM_FIRMWARE:
+            checks.append(Check("robot firmware", "warn", detail,
+                                "update the firmware with UFactory Studio (Settings → "
+                                "Firmware Update) to 1.8 or newer", data))
+        else:
+            checks.append(Check("robot firmware", "ok", detail, data=data))
+        checks.append(_xarm_mode_state(api))
+        checks.extend(_xarm_errors(api))
+    finally:
+        api.disconnect()
+    return checks
+
+
+def _xarm_mode_state(api: Any) -> Check:
+    from acef.followers import xarm
+
+    code, state = api.get_state()
+    time.sleep(0.2)  # the mode comes with the real-time report (≈ 100 Hz)
+    mode = api.mode
+    detail = (f"mode {mode} ({xarm.MODES.get(mode, '?')}), state {state} "
+              f"({xarm.STATES.get(state, '?')})")
+    data = {"mode": mode, "state": state}
+    if code != 0:
+        return Check("robot mode", "fail", f"get_state failed (SDK code {code})",
+                     "power-cycle the controller", data)
+    if state in (4, 5):
+        return Check("robot mode", "ok", f"{detail}: not enabled; `acef teleop --backend xarm` "
+                     "enables it and enters servo mode", data=data)
+    return Check("robot mode", "ok", detail, data=data)
+
+
+def _xarm_errors(api: Any) -> list[Check]:
+    from acef.followers import xarm
+
+    code, (error, warning) = api.get_err_warn_code()
+    if code != 0:
+        return [Check("robot errors", "fail", f"get_err_warn_code failed (SDK code {code})",
+                      "power-cycle the controller")]
+    checks = []
+    if error:
+        checks.append(Check("robot errors", "fail", xarm.error_words(error),
+                            f"{xarm.FIXES.get(error, xarm.DEFAULT_FIX)}; `acef teleop "
+                            "--backend xarm` clears an error that no longer applies",
+                            {"error_code": error}))
+    else:
+        checks.append(Check("robot errors", "ok", "no controller error", data={"error_code": 0}))
+    if warning:
+        checks.append(Check("robot warnings", "warn", xarm.warn_words(warning),
+                            "clear it in UFactory Studio (it clears at start-up too)",
+                            {"warn_code": warning}))
+    return checks
 
 
 # ----------------------------------------------------------------------------- reporting

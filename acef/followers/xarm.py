@@ -50,6 +50,7 @@ from acef.robots.spec import RobotSpec
 log = logging.getLogger("acef.followers")
 
 CONTROL_PORT = 502  # the controller's command port; `port` overrides it for an emulator
+REPORT_PORT = 30003  # the real-time report (fixed: the SDK's parser knows it by its number)
 COMMAND_HZ = 250.0
 ZERO_FRAMES = 20
 SERVO_MODE = 1

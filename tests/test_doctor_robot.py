@@ -1,0 +1,40 @@
+"""`acef doctor --robot-ip` against the emulated xArm controller (the real SDK, real sockets)."""
+
+from __future__ import annotations
+
+from acef.cli.main import main
+from acef.devices import doctor
+from acef.sim.emulators.process import EmulatorProcess, loopback_host
+
+
+def _by_name(checks: list[doctor.Check]) -> dict[str, doctor.Check]:
+    return {c.name: c for c in checks}
+
+
+def test_robot_checks_report_firmware_mode_and_an_error_with_its_fix(capsys):
+    host = loopback_host(30003)
+    with EmulatorProcess("acef.sim.emulators.xarm:XArmEmulator", spec="xarm6",
+                         host=host) as emu:
+        port = emu.address["control_port"]
+        healthy = _by_name(doctor.check_xarm(host, port))
+        emu.call("raise_error", 31)
+        emu.call("raise_warning", 12)
+        faulty = _by_name(doctor.check_xarm(host, port))
+        assert main(["doctor", "--robot-ip", host, "--robot-port", str(port)]) == 1
+        assert emu.call("status")["enabled"] is False  # read-only: nothing was enabled
+    assert healthy["robot commands"].status == "ok" and healthy["robot report"].status == "ok"
+    assert healthy["robot firmware"].data == {"axis": 6, "firmware": [2, 5, 0]}
+    assert "state 4 (stopped)" in healthy["robot mode"].detail
+    assert healthy["robot errors"].status == "ok" and "robot warnings" not in healthy
+    error = faulty["robot errors"]
+    assert error.status == "fail" and "C31" in error.detail and "free it" in error.fix
+    assert faulty["robot warnings"].status == "warn" and "W12" in faulty["robot warnings"].detail
+    out = capsys.readouterr().out
+    assert "[fail] robot errors: controller error C31" in out
+
+
+def test_an_unreachable_robot_fails_with_the_fix():
+    host = loopback_host(30003)  # nothing listens there
+    checks = doctor.check_xarm(host, None)
+    assert [c.name for c in checks] == ["robot commands"]
+    assert checks[0].status == "fail" and f"ping {host}" in checks[0].fix
