@@ -28,6 +28,7 @@ from acef.errors import InputError
 from acef.robots.model import RobotIndex, as_slice, build_arm
 from acef.robots.spec import RobotSpec
 
+SETTLE_REPORTS = 3  # after a stall, the derivative filters need this many regular reports
 FRICTION_SPEED = 0.01  # rad/s: below this a joint's friction is not yet sliding friction
 
 
@@ -102,6 +103,7 @@ class ContactEstimate:
         self.window = window
         self.bias = np.zeros(3)
         self._recent: list[np.ndarray] = []
+        self._last = np.zeros(3)
 
     def raw(self, tau_measured: np.ndarray, tau_model: np.ndarray,
             jacobian: np.ndarray) -> np.ndarray:
@@ -111,16 +113,19 @@ class ContactEstimate:
         jjt[np.diag_indices(6)] += self.config.damping
         return np.linalg.solve(jjt, jacobian @ residual)[:3]
 
-    def update(self, raw: np.ndarray) -> np.ndarray:
+    def update(self, raw: np.ndarray, trusted: bool = True) -> np.ndarray:
         """The newest report's raw force in; the contact force out (median, bias, dead band
-        — a soft one, so the cue does not step where the estimate crosses it)."""
+        — a soft one, so the cue does not step where the estimate crosses it). An untrusted
+        report (its derivatives came out of a stall) is skipped: the force holds."""
+        if not trusted:
+            return self._last
         self._recent.append(raw)
         del self._recent[: -self.window]
         f = np.median(self._recent, axis=0) - self.bias
         norm = float(np.sqrt(f @ f))
-        if norm <= self.config.deadband:
-            return np.zeros(3)
-        return f * ((norm - self.config.deadband) / norm)
+        self._last = (np.zeros(3) if norm <= self.config.deadband
+                      else f * ((norm - self.config.deadband) / norm))
+        return self._last
 
     def deflection(self, force: np.ndarray) -> np.ndarray:
         """Where a spring of stiffness k_cue pushed by `force` would put the TCP (m)."""
@@ -134,7 +139,9 @@ class ReportDerivatives:
     Each report is placed on the robot's frame clock: the frame after the previous one, or
     later when reports were dropped, by its arrival time against a clock that follows the
     arrivals slowly. The host's scheduling jitter (a late report, then an early one) is not
-    the robot's motion, and must not become a spike in q̈.
+    the robot's motion, and must not become a spike in q̈. After a stall (a report off the
+    clock by half a period or more) `settling` counts the reports whose q̈ is not to be
+    trusted.
     """
 
     def __init__(self, q0: np.ndarray, period: float, tau: float = 0.01,
@@ -147,6 +154,7 @@ class ReportDerivatives:
         self.qdd = np.zeros_like(self.q)
         self.frame = 0
         self.origin: float | None = None  # arrival time of frame 0 on the followed clock
+        self.settling = 0  # reports left until the derivatives are past the last stall
 
     def update(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         q = np.asarray(q, dtype=float)
@@ -155,7 +163,12 @@ class ReportDerivatives:
             self.origin = t
             return self.qd, self.qdd
         frame = max(self.frame + 1, round((t - self.origin) / self.period))
-        self.origin += self.clock_gain * (t - (self.origin + frame * self.period))
+        offset = t - (self.origin + frame * self.period)
+        self.origin += self.clock_gain * offset
+        if frame != self.frame + 1 or abs(offset) > 0.5 * self.period:
+            self.settling = SETTLE_REPORTS  # a stall: dropped or delayed, we cannot tell
+        elif self.settling:
+            self.settling -= 1
         dt = (frame - self.frame) * self.period
         self.frame = frame
         alpha = dt / (dt + self.tau)

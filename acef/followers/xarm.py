@@ -279,7 +279,9 @@ class XArmFollower:
                 self._derivatives.update(q, now)
                 self._zeroing = None
         state = ArmState(now, q, qd.copy(), tau, self.arm.tcp_position(), jacobian[:3] @ qd,
-                         self.estimate.update(raw), int(report["state"]), int(self.api.mode))
+                         self.estimate.update(raw, trusted=self._derivatives is None
+                                              or not self._derivatives.settling),
+                         int(report["state"]), int(self.api.mode))
         with self._state_lock:
             self._state = state
             self.reports += 1

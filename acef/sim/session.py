@@ -21,10 +21,12 @@ from acef.feedback.spring import FeedbackConfig
 from acef.followers import open_follower
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
-from acef.sim.builder import RobotWaypoints, ScriptedPlan, build_sim_teleop
+from acef.robots.spec import RobotSpec
+from acef.sim.builder import RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
 from acef.sim.demo import demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
+from acef.teleop.interfaces import Follower
 from acef.teleop.loop import TeleopLoop
 from acef.teleop.session import SessionResult, drive, open_hardware_session
 
@@ -32,11 +34,24 @@ HARDWARE_RATE_HZ = 500.0  # the leader's bus tops out near 700 Hz (`acef bench b
 REAL_PAUSE_N = 0.5  # felt force (N) at which the simulated operator holds still on a real robot
 
 
+def sim_operator_on(follower: Follower, spec: RobotSpec,
+                    feedback: FeedbackConfig | None = None) -> tuple[SimTeleop, TeleopLoop]:
+    """The simulated operator on the simulated leader, driving `follower` (a real robot) on
+    `touch_plan`, holding still while it feels more than `REAL_PAUSE_N`. The simulated
+    follower of the returned system only lends the operator its scene to plan in."""
+    system = build_sim_teleop(spec, ScriptedPlan(touch_plan, pause_threshold=REAL_PAUSE_N),
+                              feedback=feedback)
+    sim = system.loop
+    loop = TeleopLoop.anchored(sim.leader, sim.arm, sim.imu, follower, sim.ik, sim.clutch,
+                               system.feedback, gripper_input=system.rig, simulated=[system.rig])
+    return system, loop
+
+
 def touch_plan(home: np.ndarray, table: float) -> RobotWaypoints:
-    """For a real, stiff robot: down to the table fast, onto it at ≈ 5 mm/s, then up."""
+    """For a real, stiff robot: down to the table fast, onto it at ≈ 3 mm/s, then up."""
     c = np.array([home[0], 0.0, table])
     z = np.array([0.0, 0.0, 0.01])
-    steps = [(1.0, home, "rest"), (3.0, c + 3 * z, "approach"), (10.0, c - 2 * z, "contact"),
+    steps = [(1.0, home, "rest"), (3.0, c + 2 * z, "approach"), (16.0, c - 2 * z, "contact"),
              (2.0, c + 10 * z, "lift"), (2.0, home, "home")]
     return [(d, np.asarray(p, dtype=float), label, 1.0) for d, p, label in steps]
 
@@ -65,14 +80,11 @@ def run_teleop(
             real = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate_hz)
             stack.callback(real.close)
         if leader_port == "sim":
-            plan = (ScriptedPlan(touch_plan, pause_threshold=REAL_PAUSE_N) if real
-                    else ScriptedPlan(demo_plan()))
-            system = build_sim_teleop(spec, plan, feedback=feedback)
-            loop = system.loop
-            if real is not None:
-                loop = TeleopLoop.anchored(loop.leader, loop.arm, loop.imu, real, loop.ik,
-                                           loop.clutch, system.feedback,
-                                           gripper_input=system.rig, simulated=[system.rig])
+            if real is None:
+                system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), feedback=feedback)
+                loop = system.loop
+            else:
+                system, loop = sim_operator_on(real, spec, feedback)
             loop.clock = RateClock(1.0 / loop.dt, realtime=True)
             stack.callback(loop.stop)
             loop.clock.start()
