@@ -24,8 +24,15 @@ def _xarm(spec: RobotSpec, ip: str, port: int | None, dt: float, **kwargs: Any) 
     return XArmFollower.connect(spec, ip, port, dt=dt, **kwargs)
 
 
+def _ur(spec: RobotSpec, ip: str, port: int | None, dt: float, **kwargs: Any) -> Any:
+    from acef.followers.ur import URFollower
+
+    return URFollower.connect(spec, ip, dt=dt, **kwargs)
+
+
 BACKENDS: dict[str, tuple[str, Callable[..., Any], tuple[str, ...]]] = {
     "xarm": ("UFactory xArm 6 / 7 through xarm-python-sdk", _xarm, ("xarm6", "xarm7")),
+    "ur": ("Universal Robots e-Series through ur-rtde", _ur, ("ur5e",)),
 }
 """name → (what it drives, opener(spec, ip, port, dt, **kwargs), the robots it can drive)."""
 

@@ -13,6 +13,7 @@ what was applied is what a controller reports as its joint torques.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections.abc import Callable
@@ -149,3 +150,50 @@ class ArmPlant:
                 steps += 1
             wake = start + (steps + 1) * self.dt
             time.sleep(max(0.0, wake - time.perf_counter()))
+
+
+class StiffServo:
+    """A position-controlled arm's joint servo (xArm servo mode, UR servoJ). The latest
+    target is interpolated linearly over the time since the previous one (a controller spreads
+    the stream over its faster servo loop),
+    smoothed by a critically damped filter of `smoothing_hz` (so a late command is no torque
+    spike), and tracked by a stiff computed-torque law of bandwidth `hz`."""
+
+    def __init__(self, q: np.ndarray, hz: float = 12.0, damping_ratio: float = 0.9,
+                 smoothing_hz: float = 10.0):
+        w = 2.0 * math.pi * hz
+        self.kp, self.kd = w * w, 2.0 * damping_ratio * w
+        self.ws = 2.0 * math.pi * smoothing_hz
+        self.hold(q)
+
+    def hold(self, q: np.ndarray) -> None:
+        self.target = np.array(q, dtype=float)  # the latest command
+        self.reference = self.target.copy()  # the linear interpolation towards it
+        self.velocity = np.zeros_like(self.target)
+        self.smooth = self.target.copy()  # the smoothed reference the servo tracks
+        self.smooth_velocity = np.zeros_like(self.target)
+        self._remaining = 0.0
+
+    def command(self, target: np.ndarray, duration: float) -> None:
+        self.velocity = (target - self.reference) / duration
+        self.target = np.array(target, dtype=float)
+        self._remaining = duration
+
+    def __call__(self, plant: ArmPlant) -> np.ndarray:
+        dt = plant.dt
+        if self._remaining > 0.0:
+            step = min(dt, self._remaining)
+            self.reference += self.velocity * step
+            self._remaining -= step
+        else:
+            self.reference[:] = self.target
+            self.velocity[:] = 0.0
+        ws = self.ws
+        acc_ref = (ws * ws * (self.reference - self.smooth)
+                   + 2.0 * ws * (self.velocity - self.smooth_velocity))
+        self.smooth_velocity += acc_ref * dt
+        self.smooth += self.smooth_velocity * dt
+        q, qd = plant.data.qpos[plant.index.qpos], plant.data.qvel[plant.index.dof]
+        acc = (acc_ref + self.kp * (self.smooth - q)
+               + self.kd * (self.smooth_velocity - qd))
+        return plant.inertial(acc) + plant.bias()

@@ -14,6 +14,7 @@ import importlib
 import multiprocessing as mp
 import random
 import socket
+import threading
 from types import TracebackType
 from typing import Any
 
@@ -73,6 +74,7 @@ class EmulatorProcess:
     """
 
     def __init__(self, target: str, **kwargs: Any):
+        self._lock = threading.Lock()
         context = mp.get_context("spawn")
         self._conn, child = context.Pipe()
         self.process = context.Process(target=_serve, args=(child, target, kwargs),
@@ -89,8 +91,9 @@ class EmulatorProcess:
         self.address: dict = value
 
     def call(self, method: str, *args: Any) -> Any:
-        self._conn.send((method, args))
-        kind, value = self._conn.recv()
+        with self._lock:  # one request and its reply at a time, from any thread
+            self._conn.send((method, args))
+            kind, value = self._conn.recv()
         if kind != "ok":
             raise RuntimeError(f"emulator {method}{args}: {value}")
         return value

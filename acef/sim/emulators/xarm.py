@@ -44,7 +44,7 @@ from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
 from acef.robots.spec import RobotSpec
 from acef.sim.contact import ContactForce
-from acef.sim.emulators.plant import ArmPlant
+from acef.sim.emulators.plant import ArmPlant, StiffServo
 
 REPORT_PORT = 30003
 REPORT_SIZE = 87
@@ -71,52 +71,6 @@ TORQUE_FILTER_S = 0.01  # the drives' torque estimate is low-passed (current sen
 COLLISION_FILTER_S = 0.05  # collision detection looks at a sustained excess, not an impact
 
 
-class XArmServo:
-    """The controller's joint servo. The latest target is interpolated linearly over the time
-    since the previous one (a controller spreads the stream over its faster servo loop),
-    smoothed by a critically damped filter of `smoothing_hz` (so a late command is no torque
-    spike), and tracked by a stiff computed-torque law of bandwidth `hz`."""
-
-    def __init__(self, q: np.ndarray, hz: float = 12.0, damping_ratio: float = 0.9,
-                 smoothing_hz: float = 10.0):
-        w = 2.0 * math.pi * hz
-        self.kp, self.kd = w * w, 2.0 * damping_ratio * w
-        self.ws = 2.0 * math.pi * smoothing_hz
-        self.hold(q)
-
-    def hold(self, q: np.ndarray) -> None:
-        self.target = np.array(q, dtype=float)  # the latest command
-        self.reference = self.target.copy()  # the linear interpolation towards it
-        self.velocity = np.zeros_like(self.target)
-        self.smooth = self.target.copy()  # the smoothed reference the servo tracks
-        self.smooth_velocity = np.zeros_like(self.target)
-        self._remaining = 0.0
-
-    def command(self, target: np.ndarray, duration: float) -> None:
-        self.velocity = (target - self.reference) / duration
-        self.target = np.array(target, dtype=float)
-        self._remaining = duration
-
-    def __call__(self, plant: ArmPlant) -> np.ndarray:
-        dt = plant.dt
-        if self._remaining > 0.0:
-            step = min(dt, self._remaining)
-            self.reference += self.velocity * step
-            self._remaining -= step
-        else:
-            self.reference[:] = self.target
-            self.velocity[:] = 0.0
-        ws = self.ws
-        acc_ref = (ws * ws * (self.reference - self.smooth)
-                   + 2.0 * ws * (self.velocity - self.smooth_velocity))
-        self.smooth_velocity += acc_ref * dt
-        self.smooth += self.smooth_velocity * dt
-        q, qd = plant.data.qpos[plant.index.qpos], plant.data.qvel[plant.index.dof]
-        acc = (acc_ref + self.kp * (self.smooth - q)
-               + self.kd * (self.smooth_velocity - qd))
-        return plant.inertial(acc) + plant.bias()
-
-
 class XArmEmulator:
     """An xArm 6 or 7 controller on `host`: commands on `control_port` (0: any free port),
     the real-time report on `report_port` at `report_hz`."""
@@ -140,7 +94,7 @@ class XArmEmulator:
         if self.spec.dof not in ARM_TYPE:
             raise ValueError(f"an xArm has 6 or 7 joints; {self.spec.name} has {self.spec.dof}")
         self.plant = ArmPlant(self.spec, layout, q0)
-        self.servo = XArmServo(self.plant.q)
+        self.servo = StiffServo(self.plant.q)
         self.plant.law = self.servo
         self.plant.after_step = self._watch
         self._torque = self.plant.gravity()  # the drives hold the arm up from the start
