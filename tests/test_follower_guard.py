@@ -52,6 +52,14 @@ def test_brakes_in_time_instead_of_overshooting():
     assert commands[:, 0].max() <= 0.5 + 5.0 * DT * DT  # within one acceleration quantum
 
 
+def test_a_moving_target_is_tracked_at_its_speed_without_a_braking_lag():
+    guard = _guard(MotionLimits(max_speed=1.0, max_accel=10.0, ramp_s=0.0, smoothing_s=0.0))
+    targets = [np.array([0.5 * DT * k, 0.0, 0.0]) for k in range(1, 400)]  # 0.5 rad/s
+    commands = np.array([guard.next(t) for t in targets])
+    lag = targets[-1][0] - commands[-1, 0]
+    assert abs(lag) < 1e-3  # braking to stop at each target would lag v²/2a = 12.5 mrad
+
+
 def test_late_periods_count_but_never_as_a_leap():
     guard = _guard(MotionLimits(max_speed=1.0, max_accel=1e6, ramp_s=0.0, smoothing_s=0.0))
     first = guard.next(np.array([1.0, 0, 0]), elapsed=0.1)  # a 100 ms stall

@@ -30,9 +30,16 @@ def _ur(spec: RobotSpec, ip: str, port: int | None, dt: float, **kwargs: Any) ->
     return URFollower.connect(spec, ip, dt=dt, **kwargs)
 
 
+def _panda(spec: RobotSpec, ip: str, port: int | None, dt: float, **kwargs: Any) -> Any:
+    from acef.followers.franka import PandaFollower
+
+    return PandaFollower.connect(spec, ip, dt=dt, **kwargs)
+
+
 BACKENDS: dict[str, tuple[str, Callable[..., Any], tuple[str, ...]]] = {
     "xarm": ("UFactory xArm 6 / 7 through xarm-python-sdk", _xarm, ("xarm6", "xarm7")),
     "ur": ("Universal Robots e-Series through ur-rtde", _ur, ("ur5e",)),
+    "panda": ("Franka Emika Panda through panda-python", _panda, ("panda",)),
 }
 """name → (what it drives, opener(spec, ip, port, dt, **kwargs), the robots it can drive)."""
 

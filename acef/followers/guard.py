@@ -8,7 +8,8 @@ arm, and a NaN is a NaN. `MotionGuard` turns the stream into commands the robot 
   (`StartMismatch`, before anything moves);
 - it ramps from the robot's joints to the stream over `ramp_s`;
 - each command moves at most `max_speed·dt` from the last and changes speed by at most
-  `max_accel·dt`, braking in time to stop at the target (no overshoot from the bound);
+  `max_accel·dt`, braking in time to meet the target (a moving one at its speed, a still one
+  without overshoot);
 - targets are clamped inside the joint limits and low-passed over `smoothing_s` (the IK's
   jitter — IMU noise — would otherwise shake a stiff servo);
 - a non-finite target stops it (`NonFiniteTarget`): nothing non-finite is ever sent.
@@ -82,6 +83,7 @@ class MotionGuard:
         self.start = q_robot.copy()
         self.command = q_robot.copy()
         self.smoothed = q_robot.copy()
+        self.goal = q_robot.copy()
         self.velocity = np.zeros_like(q_robot)
         self.elapsed = 0.0
         self.started = False
@@ -103,6 +105,7 @@ class MotionGuard:
         self.start = np.asarray(q_robot, dtype=float).copy()
         self.command = self.start.copy()
         self.smoothed = self.start.copy()
+        self.goal = self.start.copy()
         self.velocity[:] = 0.0
         self.elapsed = 0.0
         self.started = True
@@ -126,13 +129,17 @@ class MotionGuard:
             s = self.elapsed / lim.ramp_s
             goal = self.start + (3 * s * s - 2 * s * s * s) * (goal - self.start)
         self.elapsed += dt
+        # the goal's own speed, where it moves like a motion (a jump is not a speed)
+        moved = goal - self.goal
+        self.goal = goal.copy()
+        goal_speed = np.where(np.abs(moved) <= lim.max_speed * dt, moved / dt, 0.0)
         error = goal - self.command
-        wanted = np.clip(error / dt, -lim.max_speed, lim.max_speed)
-        # the fastest speed from which whole steps of max_accel·dt still stop at the goal:
-        # n steps of braking cover a·dt²·n(n+1)/2
+        # relative to the moving goal: the fastest approach from which whole steps of
+        # max_accel·dt still meet it (n steps of braking cover a·dt²·n(n+1)/2)
         unit = lim.max_accel * dt * dt
         brake = lim.max_accel * dt * 0.5 * (np.sqrt(1.0 + 8.0 * np.abs(error) / unit) - 1.0)
-        wanted = np.clip(wanted, -brake, brake)
+        approach = np.clip(error / dt - goal_speed, -brake, brake)
+        wanted = np.clip(goal_speed + approach, -lim.max_speed, lim.max_speed)
         change = np.clip(wanted - self.velocity, -lim.max_accel * dt, lim.max_accel * dt)
         velocity = self.velocity + change
         exact = error / dt  # land on the goal where that is within the acceleration bound
