@@ -39,11 +39,12 @@ def _run_until_contact(feedback: FeedbackConfig) -> tuple[np.ndarray, np.ndarray
             rows, touched = [], None
             ended = "time"
             try:
-                for _ in range(round(30.0 * RATE_HZ)):
+                for i in range(round(30.0 * RATE_HZ)):
                     loop.tick()
                     now = time.perf_counter()
                     rows.append((now, np.linalg.norm(system.operator.hand.felt_force)))
-                    if touched is None and follower.contact_force()[2] > 12.0:
+                    if touched is None and i % 25 == 0 and np.linalg.norm(
+                            emu.call("status")["contact_force"]) > 5.0:  # the physics knows
                         touched = now
                     if touched is not None and now - touched > 0.4:
                         ended = "contact"

@@ -63,6 +63,7 @@ class MotionLimits:
                 raise InputError(f"motion limit {name} must be >= 0, got {value}")
 
 
+GOAL_SPEED_FILTER_S = 0.03  # the goal's speed is a derivative of a noisy stream: low-passed
 MAX_LATE = 3.0  # a late period counts up to this many periods: no leap after a stall
 
 
@@ -84,6 +85,7 @@ class MotionGuard:
         self.command = q_robot.copy()
         self.smoothed = q_robot.copy()
         self.goal = q_robot.copy()
+        self.goal_speed = np.zeros_like(q_robot)
         self.velocity = np.zeros_like(q_robot)
         self.elapsed = 0.0
         self.started = False
@@ -106,6 +108,7 @@ class MotionGuard:
         self.command = self.start.copy()
         self.smoothed = self.start.copy()
         self.goal = self.start.copy()
+        self.goal_speed = np.zeros_like(self.start)
         self.velocity[:] = 0.0
         self.elapsed = 0.0
         self.started = True
@@ -132,7 +135,9 @@ class MotionGuard:
         # the goal's own speed, where it moves like a motion (a jump is not a speed)
         moved = goal - self.goal
         self.goal = goal.copy()
-        goal_speed = np.where(np.abs(moved) <= lim.max_speed * dt, moved / dt, 0.0)
+        speed = np.where(np.abs(moved) <= lim.max_speed * dt, moved / dt, 0.0)
+        self.goal_speed += (dt / (dt + GOAL_SPEED_FILTER_S)) * (speed - self.goal_speed)
+        goal_speed = self.goal_speed
         error = goal - self.command
         # relative to the moving goal: the fastest approach from which whole steps of
         # max_accel·dt still meet it (n steps of braking cover a·dt²·n(n+1)/2)

@@ -29,6 +29,7 @@ from acef.robots.model import RobotIndex, as_slice, build_arm
 from acef.robots.spec import RobotSpec
 
 SETTLE_REPORTS = 3  # after a stall, the derivative filters need this many regular reports
+MAX_BLIND_REPORTS = 6  # never distrust more reports in a row than this (60 ms at 100 Hz)
 FRICTION_SPEED = 0.01  # rad/s: below this a joint's friction is not yet sliding friction
 
 
@@ -139,9 +140,9 @@ class ReportDerivatives:
     Each report is placed on the robot's frame clock: the frame after the previous one, or
     later when reports were dropped, by its arrival time against a clock that follows the
     arrivals slowly. The host's scheduling jitter (a late report, then an early one) is not
-    the robot's motion, and must not become a spike in q̈. After a stall (a report off the
-    clock by half a period or more) `settling` counts the reports whose q̈ is not to be
-    trusted.
+    the robot's motion, and must not become a spike in q̈. After a stall (a dropped report,
+    or one a period or more off the clock) `settling` counts the reports whose q̈ is not to
+    be trusted — never more than `MAX_BLIND_REPORTS` in a row.
     """
 
     def __init__(self, q0: np.ndarray, period: float, tau: float = 0.01,
@@ -155,6 +156,7 @@ class ReportDerivatives:
         self.frame = 0
         self.origin: float | None = None  # arrival time of frame 0 on the followed clock
         self.settling = 0  # reports left until the derivatives are past the last stall
+        self.blind = 0  # reports in a row not trusted
 
     def update(self, q: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         q = np.asarray(q, dtype=float)
@@ -165,10 +167,17 @@ class ReportDerivatives:
         frame = max(self.frame + 1, round((t - self.origin) / self.period))
         offset = t - (self.origin + frame * self.period)
         self.origin += self.clock_gain * offset
-        if frame != self.frame + 1 or abs(offset) > 0.5 * self.period:
+        if (frame != self.frame + 1 or abs(offset) > self.period) and not self.blind:
             self.settling = SETTLE_REPORTS  # a stall: dropped or delayed, we cannot tell
+            self.blind += 1
         elif self.settling:
             self.settling -= 1
+            self.blind += 1
+        else:
+            self.blind = 0
+        if self.blind > MAX_BLIND_REPORTS:  # a host that stalls all the time: trust anyway
+            self.settling = 0
+            self.blind = 0
         dt = (frame - self.frame) * self.period
         self.frame = frame
         alpha = dt / (dt + self.tau)

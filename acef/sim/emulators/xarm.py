@@ -204,7 +204,8 @@ class XArmEmulator:
                     "rejected_commands": self.rejected_commands,
                     "nonfinite_commands": self.nonfinite_commands,
                     "skipped_s": self.plant.skipped_s, "sim_time": self.plant.time,
-                    "external_torque": self.plant.external_torque()}
+                    "external_torque": self.plant.external_torque(),
+                    "contact_force": self._contact.on_robot(self.plant.data)}
 
     # -------------------------------------------------------------------- faults
     def raise_error(self, code: int) -> None:
