@@ -28,6 +28,7 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
     )
     path = calibration.save(tmp_path / "leader.json")
     events: list[tuple[str, object]] = []
+    timers: list[threading.Timer] = []
     pid = os.getpid()
 
     def on_event(name: str, value: object) -> None:
@@ -38,18 +39,25 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
         for delay, sig in [(0.3, signal.SIGUSR1), (1.3, signal.SIGUSR1), (1.6, signal.SIGUSR1),
                            (2.0, signal.SIGUSR2), (2.3, signal.SIGUSR1), (3.3, signal.SIGUSR1),
                            (3.8, signal.SIGINT)]:
-            threading.Timer(delay, os.kill, (pid, sig)).start()
+            timers.append(threading.Timer(delay, os.kill, (pid, sig)))
+            timers[-1].start()
 
     with DynamixelEmulator((1, 2, 3), plant) as emulator:
         port = emulator.port
-        record_hardware(
-            "panda", emulator.port, tmp_path / "data", calibration=str(path),
-            image_size=(64, 64), loop_hz=500.0, on_event=on_event, max_ticks=20_000,
-        )
+        try:
+            record_hardware(
+                "panda", emulator.port, tmp_path / "data", calibration=str(path),
+                image_size=(64, 64), loop_hz=500.0, on_event=on_event, max_ticks=20_000,
+                view="none", task="lift", seed=5,
+            )
+        finally:  # a session that stopped early must not leave signals for the test runner
+            for timer in timers:
+                timer.cancel()
         torque = [emulator.register(i, "torque_enable") for i in (1, 2, 3)]
     names = [name for name, _ in events]
     assert names[:1] == ["ready"]
-    assert names.count("begin") == 3 and names.count("end") == 2 and names.count("discard") == 1
+    assert names.count("begin") == 3 and names.count("discard") == 1
+    assert names.count("failure") == 2  # stopped by the person, failed by the task (below)
     info = dataset_info(tmp_path / "data")
     assert info["episodes"] == 2
     episode = read_episode(tmp_path / "data", 0, keys=["robot/qpos", "camera/agentview"])
@@ -58,3 +66,13 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
     assert episode["attrs"]["leader"] == port
     assert episode["frames"]["camera/agentview"].shape[1:] == (64, 64, 3)
     assert torque == [0, 0, 0]
+    # graded by the task: a hand resting on the handle lifts nothing, and says so
+    poses = []
+    for k in (0, 1):
+        ep = read_episode(tmp_path / "data", k, keys=["privileged/object_pose", "time"])
+        assert ep["attrs"]["task"] == "lift" and ep["attrs"]["success"] is False
+        assert ep["attrs"]["failure"] == "operator stopped: never grasped an object"
+        t = ep["frames"]["time"][:, 0]
+        assert t[-1] - t[0] <= ep["attrs"]["time_s"] < t[0]  # from its start, not the session's
+        poses.append(ep["frames"]["privileged/object_pose"][0])
+    assert np.linalg.norm(poses[0][:2] - poses[1][:2]) > 1e-3  # the cube redrawn between them

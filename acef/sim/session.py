@@ -17,6 +17,7 @@ import contextlib
 
 import numpy as np
 
+from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.followers import open_follower
 from acef.robots.registry import get_spec
@@ -29,6 +30,8 @@ from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower
 from acef.teleop.loop import TeleopLoop
 from acef.teleop.session import SessionResult, drive, open_hardware_session
+from acef.view import Status, open_view
+from acef.view.web import LOOPBACK
 
 HARDWARE_RATE_HZ = 500.0  # the leader's bus tops out near 700 Hz (`acef bench bus`)
 REAL_PAUSE_N = 0.5  # felt force (N) at which the simulated operator holds still on a real robot
@@ -68,17 +71,27 @@ def run_teleop(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    glove_port: int | None = None,
+    hand_calibration: str | None = None,
+    view: str = "auto",
+    view_host: str = LOOPBACK,
+    view_port: int = 0,
     backend: str = "sim",
     robot_ip: str | None = None,
     robot_port: int | None = None,
 ) -> SessionResult:
-    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware)."""
+    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware).
+    `view` (`acef.view.VIEWS`): the live view; "auto" opens one for a person on the leader."""
     spec = get_spec(robot)
+    if backend != "sim" and view not in ("auto", "none"):
+        raise InputError(f"--view {view} draws the simulated follower, not a real robot; "
+                         "run --backend with --view none")
     with contextlib.ExitStack() as stack:
         real = None
         if backend != "sim":
             real = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate_hz)
             stack.callback(real.close)
+            view = "none"
         if leader_port == "sim":
             if real is None:
                 system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), feedback=feedback)
@@ -87,14 +100,24 @@ def run_teleop(
                 system, loop = sim_operator_on(real, spec, feedback)
             loop.clock = RateClock(1.0 / loop.dt, realtime=True)
             stack.callback(loop.stop)
+            live = open_view(view, loop, system.follower, person=False, host=view_host,
+                             port=view_port, status=Status(mode="acef teleop: the simulated "
+                                                           "operator on the simulated leader"))
+            if live is not None:
+                stack.callback(live.close)
             loop.clock.start()
-            return drive(loop, seconds or system.duration)
+            return drive(loop, seconds or system.duration, live and live.publish)
         layout = TableLayout()
         follower = real or SimFollower(spec, layout, substeps=substeps_for(rate_hz,
                                                                          layout.timestep))
         session = open_hardware_session(
             stack, spec, follower, leader_port, imu_port, imu_kind, calibration, feedback,
-            trigger_id, trigger_calibration, accept_slow_usb,
+            trigger_id, trigger_calibration, accept_slow_usb, glove_port, hand_calibration,
             start_q=None if real is None else real.q,
         )
-        return drive(session.arm(), seconds)
+        live = open_view(view, session.loop, follower, person=True, host=view_host,
+                         port=view_port, status=Status(mode=f"acef teleop: {spec.name} on the "
+                                                       "leader arm (haptics on)"))
+        if live is not None:
+            stack.callback(live.close)
+        return drive(session.arm(), seconds, live and live.publish)
