@@ -18,10 +18,17 @@ from acef.cli.options import (
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.followers import BACKENDS
     from acef.sim.session import HARDWARE_RATE_HZ
 
     teleop = verbs.add_parser("teleop", help="the closed loop on real or simulated parts")
     add_robot(teleop)
+    teleop.add_argument("--backend", choices=["sim", *BACKENDS], default="sim",
+                        help="the follower: sim (simulated) or a real robot in this process "
+                             "(README 'Real robots')")
+    teleop.add_argument("--ip", help="the real robot's controller address (--backend)")
+    teleop.add_argument("--port", type=int,
+                        help="the controller's command port, if not the vendor's (an emulator)")
     teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
     teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
     teleop.add_argument("--follower", default="sim",
@@ -75,6 +82,9 @@ def _teleop(args: argparse.Namespace) -> int:
     view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
         if args.input != "leader":
+            if args.backend != "sim":
+                raise InputError(f"--backend {args.backend} takes the leader's targets; "
+                                 "drop --input (keyboard and SpaceMouse drive the simulation)")
             result = run_input_teleop(
                 get_spec(args.robot), args.input, args.seconds, args.rate,
                 feedback_config(args), args.task, task_options(args), **view)
@@ -84,7 +94,8 @@ def _teleop(args: argparse.Namespace) -> int:
                 args.calibration, feedback_config(args), trigger_id=args.trigger_id,
                 trigger_calibration=args.trigger_calibration,
                 accept_slow_usb=args.accept_slow_usb, glove_port=args.glove,
-                hand_calibration=args.hand_calibration, follower=args.follower, **view,
+                hand_calibration=args.hand_calibration, follower=args.follower,
+                backend=args.backend, robot_ip=args.ip, robot_port=args.port, **view,
             )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)

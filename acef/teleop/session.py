@@ -102,7 +102,7 @@ def open_hardware_session(
     gripper input; with `glove_port` a glove on that UDP port drives the robot's dexterous
     hand (the glove profile). A USB adapter whose latency timer is above 1 ms is refused unless
     `accept_slow_usb` (then it is a warning). `start_q`: the follower's joints now, if not
-    its home (a robot server's robot stays where the last session left it): the IK and the
+    its home (a real robot, or a robot server's, stays where it was left): the IK and the
     workspace map start there, so the first target is where the robot is.
     """
     ik = AugmentedIK(spec)
