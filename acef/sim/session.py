@@ -14,6 +14,8 @@ the real leader's workspace is anchored where the robot stands. On a real robot 
 operator follows `touch_plan` (onto the table slowly) and holds still while it feels more than
 `REAL_PAUSE_N`: a position-servoed arm pushes as hard as its motors allow, and would stop on a
 collision error otherwise.
+`leader_type="joint_copy"` is a GELLO-style replica instead (`open_joint_copy_session`: read
+only, no IMU, no force cue).
 """
 
 from __future__ import annotations
@@ -35,7 +37,12 @@ from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower
 from acef.teleop.loop import TeleopLoop
-from acef.teleop.session import SessionResult, drive, open_hardware_session
+from acef.teleop.session import (
+    SessionResult,
+    drive,
+    open_hardware_session,
+    open_joint_copy_session,
+)
 from acef.view import Status, open_view
 from acef.view.web import LOOPBACK
 
@@ -88,6 +95,7 @@ def run_teleop(
     backend: str = "sim",
     robot_ip: str | None = None,
     robot_port: int | None = None,
+    leader_type: str = "acef",
 ) -> SessionResult:
     """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware).
 
@@ -98,10 +106,23 @@ def run_teleop(
     """
     spec = get_spec(robot)
     layout = TableLayout()
+    joint_copy = leader_type == "joint_copy"
+    if joint_copy and (imu_port != "sim" or trigger_id is not None):
+        raise InputError("--imu and --trigger-id are not used with a joint-copy leader: its "
+                         "wrist joints give the tool's orientation, and its gripper stays open")
+    if joint_copy and feedback is not None and feedback.enabled:
+        raise InputError("a joint-copy leader has no motors to render force feedback; "
+                         "use --feedback off with --leader-type joint-copy")
+    if joint_copy and (glove_port is not None or view not in ("auto", "none")):
+        raise InputError("--glove and --view are not available with a joint-copy leader yet; "
+                         "leave them out (or --view none)")
+    if joint_copy and leader_port == "sim" and (follower != "sim" or backend != "sim"):
+        raise InputError("the simulated joint-copy operator drives the simulated robot; with "
+                         "--follower or --backend give the replica's port (--leader PORT)")
     if follower != "sim" and backend != "sim":
         raise InputError("--follower tcp://... and --backend both name the robot: use --backend "
                          "on the robot PC's `acef robot-server`, --follower on the leader PC")
-    if follower != "sim" or backend != "sim":
+    if follower != "sim" or backend != "sim" or joint_copy:
         if view not in ("auto", "none"):
             raise InputError(f"--view {view} draws a follower simulated in this process, not "
                              "a real or remote robot: leave --view out")
@@ -121,7 +142,7 @@ def run_teleop(
         if leader_port == "sim":
             if real is None or follower != "sim":
                 system = build_sim_teleop(spec, ScriptedPlan(plan or demo_plan()),
-                                          feedback=feedback, drive=real)
+                                          feedback=feedback, device=leader_type, drive=real)
                 loop = system.loop
             else:
                 system, loop = sim_operator_on(real, spec, feedback)
@@ -136,6 +157,11 @@ def run_teleop(
             return drive(loop, seconds or system.duration, live and live.publish)
         sim = None if real is not None else \
             SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
+        if joint_copy:
+            robot = real or sim
+            loop = open_joint_copy_session(stack, spec, robot, robot.q, leader_port,
+                                           calibration, accept_slow_usb)
+            return drive(loop, seconds)
         session = open_hardware_session(
             stack, spec, real or sim, leader_port, imu_port, imu_kind, calibration, feedback,
             trigger_id, trigger_calibration, accept_slow_usb, glove_port, hand_calibration,
