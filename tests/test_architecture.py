@@ -12,8 +12,8 @@ import acef
 LAYERS = [
     {"errors", "robots", "metrics"},
     {"ik", "control", "leader", "retarget"},
-    {"feedback", "devices"},
-    {"teleop", "operator", "inputs"},
+    {"feedback", "devices", "followers"},
+    {"teleop", "operator", "inputs", "link"},
     {"sim", "view"},
     {"record"},
     {"learn"},

@@ -8,26 +8,38 @@ from acef.cli.options import (
     add_feedback,
     add_imu_kind,
     add_input,
+    add_json,
     add_robot,
     add_slow_usb,
     add_view,
     feedback_config,
+    print_json,
 )
 
 LEADER_TYPES = {"acef": "acef", "joint-copy": "joint_copy"}  # CLI name → library device
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.followers import BACKENDS
     from acef.sim.session import HARDWARE_RATE_HZ
 
     teleop = verbs.add_parser("teleop", help="the closed loop on real or simulated parts")
     add_robot(teleop)
+    teleop.add_argument("--backend", choices=["sim", *BACKENDS], default="sim",
+                        help="the follower: sim (simulated) or a real robot in this process "
+                             "(README 'Real robots')")
+    teleop.add_argument("--ip", help="the real robot's controller address (--backend)")
+    teleop.add_argument("--port", type=int,
+                        help="the controller's command port, if not the vendor's (an emulator)")
     teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
     teleop.add_argument("--leader-type", choices=list(LEADER_TYPES), default="acef",
                         help="acef: the 3-DoF leader with IK and the force cue; joint-copy: a "
                              "GELLO-style replica of the robot, one Dynamixel per joint, read "
                              "only (no IMU, no cue)")
     teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
+    teleop.add_argument("--follower", default="sim",
+                        help="the robot: sim (simulated, in this process) or tcp://HOST:PORT "
+                             "of an `acef robot-server` on the robot PC")
     add_imu_kind(teleop)
     teleop.add_argument("--calibration", help="leader calibration file (default: ~/.config)")
     teleop.add_argument("--trigger-id", type=int,
@@ -47,12 +59,14 @@ def register(verbs: argparse._SubParsersAction) -> None:
     add_slow_usb(teleop)
     add_input(teleop)
     add_view(teleop)
+    add_json(teleop)
     teleop.set_defaults(run=_teleop)
 
 
 def _teleop(args: argparse.Namespace) -> int:
     import sys
 
+    from acef.cli.link import link_line
     from acef.cli.options import task_options
     from acef.errors import DeviceError, InputError, SafetyStop
     from acef.robots.registry import get_spec
@@ -71,11 +85,17 @@ def _teleop(args: argparse.Namespace) -> int:
     if args.input == "leader" and (args.task or args.task_option):
         raise InputError("--task needs --input keyboard|spacemouse (the leader's session runs "
                          "the free-space scene)")
+    if args.input != "leader" and args.follower != "sim":
+        raise InputError("--follower tcp://... needs the leader (--input leader): the keyboard "
+                         "and the SpaceMouse drive the simulated robot in this process")
     if args.input != "leader" and leader_type != "acef":
         raise InputError("--leader-type joint-copy is a leader; leave out --input")
     view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
         if args.input != "leader":
+            if args.backend != "sim":
+                raise InputError(f"--backend {args.backend} takes the leader's targets; "
+                                 "drop --input (keyboard and SpaceMouse drive the simulation)")
             result = run_input_teleop(
                 get_spec(args.robot), args.input, args.seconds, args.rate,
                 feedback_config(args), args.task, task_options(args), **view)
@@ -85,14 +105,21 @@ def _teleop(args: argparse.Namespace) -> int:
                 args.calibration, feedback_config(args), trigger_id=args.trigger_id,
                 trigger_calibration=args.trigger_calibration,
                 accept_slow_usb=args.accept_slow_usb, glove_port=args.glove,
-                hand_calibration=args.hand_calibration, leader_type=leader_type, **view,
+                hand_calibration=args.hand_calibration, follower=args.follower,
+                backend=args.backend, robot_ip=args.ip, robot_port=args.port,
+                leader_type=leader_type, **view,
             )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)
         return 2
+    if args.json:
+        print_json(vars(result))
+        return 0
     print(f"{result.ticks} ticks in {result.seconds:.1f} s: {result.rate_hz:.0f} Hz, "
           f"stopped by {result.stopped_by}")
     print(loop_line(result.loop))
+    if "link" in result.loop:
+        print(link_line(result.loop["link"]))
     for name, value in result.loop["stages"].items():
         print(f"  {name:<9} median {value['median_us']:7.1f} µs  p99 {value['p99_us']:7.1f} µs")
     return 0

@@ -48,6 +48,7 @@ from acef.sim.follower import SimFollower
 from acef.sim.glove import SimGloveStream, sim_glove_hand
 from acef.sim.rig import JointCopyRig, SimLeaderRig, SimOperator
 from acef.sim.tasks import TaskBase, make_task
+from acef.teleop.interfaces import Follower
 from acef.teleop.joint_copy import JointCopyLoop
 from acef.teleop.loop import TeleopLoop
 
@@ -136,6 +137,7 @@ def build_sim_teleop(
     portable: bool = False,
     device: str = "acef",
     hand_input: str = "trigger",
+    drive: Follower | None = None,
     **task_kwargs: object,
 ) -> SimTeleop:
     """A seeded simulation: the task draws its instance, the operator its person and noise.
@@ -146,6 +148,8 @@ def build_sim_teleop(
     With `portable` the follower simulates the model compiled from the scene's portable MJCF
     (`model_xml`), the text a dataset stores, so replays of a recording are exact. A
     joint-copy device renders no force: its feedback is off, and asking for it is an error.
+    With `drive` the loop drives that follower instead (a robot server's, `acef.link`): the
+    simulated one then only lends the operator its scene to plan in.
     """
     if device not in DEVICES:
         raise InputError(f"unknown device '{device}'; valid: {', '.join(DEVICES)}")
@@ -162,6 +166,9 @@ def build_sim_teleop(
     if hand_input == "glove" and spec.hand is None:
         raise InputError(f"robot '{spec.name}' has no dexterous hand for the glove; use a robot "
                          "with a [hand] in its spec, e.g. panda-inspire")
+    if drive is not None and device != "acef":
+        raise InputError("the simulated operator drives a remote robot through ACE-F's leader; "
+                         "use device acef")
     if hand_input == "glove" and device != "acef":
         raise InputError("the glove drives a dexterous hand on ACE-F's leader; use device acef")
     task_rng, person_rng, glove_rng = (
@@ -180,7 +187,7 @@ def build_sim_teleop(
     config = feedback or FeedbackConfig(enabled=device == "acef")
     if device == "acef":
         parts = _acef_leader(spec, follower, scale, config,
-                             glove_rng if hand_input == "glove" else None)
+                             glove_rng if hand_input == "glove" else None, drive)
     else:
         parts = _joint_copy_leader(spec, follower, scale, config)
     home_tcp = parts.home_tcp
@@ -222,8 +229,10 @@ class _LeaderParts:
 
 
 def _acef_leader(spec: RobotSpec, follower: SimFollower, scale: float,
-                 config: FeedbackConfig, glove_rng: np.random.Generator | None) -> _LeaderParts:
-    """ACE-F's leader at its start pose; with `glove_rng`, the person's glove drives the hand."""
+                 config: FeedbackConfig, glove_rng: np.random.Generator | None,
+                 drive: Follower | None) -> _LeaderParts:
+    """ACE-F's leader at its start pose; with `glove_rng`, the person's glove drives the hand;
+    with `drive`, the loop drives that follower rather than the simulated one."""
     ik = AugmentedIK(spec)
     home_tcp = ik.tcp_pose()[0]
     leader = SimulatedLeader(timestep=float(follower.model.opt.timestep))
@@ -240,7 +249,8 @@ def _acef_leader(spec: RobotSpec, follower: SimFollower, scale: float,
                            seed=imu_seed)
         glove, stream = (sim_glove_hand(spec, person.grip, lambda: leader.time, glove_rng)
                          if glove_rng is not None else (None, None))
-        loop = TeleopLoop.anchored(rig, arm, imu, follower, ik, clutch, config,
+        loop = TeleopLoop.anchored(rig, arm, imu, follower if drive is None else drive, ik,
+                                   clutch, config,
                                    gripper_input=glove or rig,
                                    simulated=[rig] if stream is None else [rig, stream],
                                    hand_input=glove)
