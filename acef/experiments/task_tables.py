@@ -24,7 +24,7 @@ import os
 import platform
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -250,6 +250,7 @@ def summarise(
         "comparisons": compare(results, metrics, paper, comparisons, labels, seed),
         "paper": {k: {m: list(v) for m, v in row.items()} for k, row in paper.items()},
         "params": params, "notes": notes,
+        "cue": {k: v for k, v in asdict(FeedbackConfig()).items() if k != "enabled"},
         "wall_seconds": round(wall_seconds, 1), "jobs": jobs, "machine": machine(),
         "trials_detail": results,
     }
@@ -330,4 +331,7 @@ def markdown(result: dict) -> str:
               f"{result['machine']['load_average'][0]}). Parameters: "
               + ", ".join(f"{k}={v}" for k, v in result["params"].items())
               + (f". {result['notes']}" if result["notes"] else "")]
+    if "cue" in result:  # the cue's parameters change its conditions' results
+        lines += ["", "The cue: " + ", ".join(f"{k}={v:g}" if isinstance(v, float)
+                                               else f"{k}={v}" for k, v in result["cue"].items())]
     return "\n".join(lines)
