@@ -472,3 +472,20 @@ def test_tasks_run_on_other_robots(robot):
     setup.drive.hold(0.05)
     assert np.all(np.isfinite(setup.force()))
     assert set(setup.task.metrics()) >= {"time_s", "success", "scale_uses", "topples"}
+
+
+def test_a_person_on_wipe_meets_robosuites_table_too():
+    """The keyboard/SpaceMouse session builds a task's scene on the task's own layout."""
+    from acef.robots.scene import TableLayout
+    from acef.sim.person import build_input_sim
+    from acef.sim.tasks.wipe import WIPE_LAYOUT
+
+    class Still:
+        """A person's input that never moves (the session only resets it here)."""
+
+        def reset(self, *pose: object) -> None:
+            pass
+
+    sim = build_input_sim(get_spec("panda"), Still(), task="wipe")
+    assert sim.follower.table_top_in_base == pytest.approx(WIPE_LAYOUT.table_top_in_base)
+    assert sim.follower.table_top_in_base > TableLayout().table_top_in_base + 0.05
