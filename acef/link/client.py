@@ -111,6 +111,10 @@ class LinkFollower:
     def set_gripper(self, closure: float) -> None:
         self._grip = float(closure)
 
+    def set_hand(self, targets: np.ndarray) -> None:
+        raise InputError("a dexterous hand does not travel over the link yet: run the glove "
+                         "profile with the follower in this process (--follower sim)")
+
     def step(self, q_target: np.ndarray, qd_target: np.ndarray,
              qdd_target: np.ndarray | None = None) -> None:
         now = time.perf_counter()

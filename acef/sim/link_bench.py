@@ -8,10 +8,11 @@
 - **Time to the safe state**: the cable pulled three times through `FaultProxy`; how long
   after the last command the robot held, and after the last good state the leader let go.
 - **Force-cue onset** over the link vs in-process, on the demo's press, both in real time:
-  the time from the true contact force on the robot exceeding 1 N to the rendered force
-  exceeding 0.5 N. Over the link the contact is stamped by the robot server and moved onto
-  the leader's clock, so the figure includes the state's trip back. This is a minimal local
-  measure (`onset_delay`); the force-cue work's official metric is not on main yet.
+  the force-cue metric's onset (`acef.metrics.cue.onset_release`: true contact on the robot
+  above 1 N → rendered force above 0.5 N). Both forces are put on one 1 kHz grid of the
+  leader's clock (`on_grid`: what was true, and what was felt, at each instant); over the link
+  the contact is stamped by the robot server and moved onto the leader's clock, so the figure
+  includes the state's trip back.
 """
 
 from __future__ import annotations
@@ -29,29 +30,44 @@ import numpy as np
 from acef.errors import DeviceError
 from acef.link.client import LinkFollower
 from acef.link.proxy import FaultProxy
+from acef.metrics.cue import CueParams, contact_events, onset_release
 from acef.robots.registry import get_spec
 from acef.robots.spec import RobotSpec
 from acef.sim.builder import ScriptedPlan, build_sim_teleop
 from acef.sim.demo import demo_plan
 from acef.teleop.clock import RateClock
 
-CONTACT_N, RENDERED_N = 1.0, 0.5
+GRID_HZ = 1000.0
 PRESS_S = 4.5  # the demo's plan reaches the table at ~3 s and presses until 4.5 s
 ONSET_TRIALS = 3
 RATE_HZ = 1000.0
 PULLS = 3
 
 
-def onset_delay(contact_t: np.ndarray, contact: np.ndarray, rendered_t: np.ndarray,
-                rendered: np.ndarray) -> float | None:
-    """Seconds from the first contact force > 1 N to the first rendered force > 0.5 N at or
-    after it (magnitudes); None when either never happens."""
-    touching = np.flatnonzero(contact > CONTACT_N)
-    if not touching.size:
+def on_grid(times: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """`values` (rows, at non-decreasing `times`) as they stood at each instant of `grid`:
+    the newest row at or before it; zero before the first."""
+    index = np.searchsorted(times, grid, side="right") - 1
+    out = np.zeros((grid.size, *values.shape[1:]))
+    known = index >= 0
+    out[known] = values[index[known]]
+    return out
+
+
+def cue_onset(rendered_t: np.ndarray, rendered: np.ndarray, contact_t: np.ndarray,
+              contact: np.ndarray) -> float | None:
+    """The force-cue metric's onset (s) of the first contact event, with both forces (N, 3)
+    put on one `GRID_HZ` grid from the first rendered sample to the last; None when there is
+    no contact event or the cue never came."""
+    grid = np.arange(rendered_t[0], rendered_t[-1], 1.0 / GRID_HZ)
+    felt, true = on_grid(rendered_t, rendered, grid), on_grid(contact_t, contact, grid)
+    p = CueParams()
+    true_norm, felt_norm = np.linalg.norm(true, axis=1), np.linalg.norm(felt, axis=1)
+    events = contact_events(true_norm, GRID_HZ, p.contact_on, p.merge_gap_s, p.min_event_s)
+    if not events:
         return None
-    start = contact_t[touching[0]]
-    felt = np.flatnonzero((rendered > RENDERED_N) & (rendered_t >= start))
-    return float(rendered_t[felt[0]] - start) if felt.size else None
+    return onset_release(felt_norm, true_norm, GRID_HZ, events[:1], p.rendered_on)[
+        "onset"]["per_event_s"][0]
 
 
 class _Server:
@@ -153,26 +169,27 @@ def _press(spec: RobotSpec, link: LinkFollower | None) -> dict:
     loop = system.loop
     loop.clock = RateClock(1.0 / loop.dt, realtime=True)
     n = round(PRESS_S / loop.dt)
-    rendered_t, rendered = np.zeros(n), np.zeros(n)
-    contact_t, contact = np.zeros(n), np.zeros(n)
+    rendered_t, rendered = np.zeros(n), np.zeros((n, 3))
+    contact_t, contact = np.zeros(n), np.zeros((n, 3))
     loop.clock.start()
     for i in range(n):
         tick = loop.tick()
         rendered_t[i] = time.perf_counter()
-        rendered[i] = math.sqrt(float(tick.feedback.force @ tick.feedback.force))
+        rendered[i] = tick.feedback.force
         if link is None:
-            force = system.contact.on_robot(system.follower.data)
+            contact[i] = system.contact.on_robot(system.follower.data)
             contact_t[i] = rendered_t[i]
         else:
-            force = link.contact if link.contact.size else np.zeros(3)
+            contact[i] = link.contact if link.contact.size else 0.0
             contact_t[i] = link.state_time
-        contact[i] = math.sqrt(float(force @ force))
     telemetry = loop.telemetry()
     if link is not None:
         _return_home(link, loop.ik.q, spec)
-    delay = onset_delay(contact_t, contact, rendered_t, rendered)
+    order = np.argsort(contact_t, kind="stable")  # the clock offset may be refined mid-run
+    delay = cue_onset(rendered_t, rendered, contact_t[order], contact[order])
     return {"onset_ms": None if delay is None else delay * 1e3,
-            "peak_contact_N": float(contact.max()), "peak_rendered_N": float(rendered.max()),
+            "peak_contact_N": float(np.linalg.norm(contact, axis=1).max()),
+            "peak_rendered_N": float(np.linalg.norm(rendered, axis=1).max()),
             "deadline_misses": telemetry["deadline_misses"], "ticks": telemetry["ticks"]}
 
 
@@ -219,8 +236,8 @@ def run_link_bench(robot: str = "panda", seconds: float = 3.0,
         "paced": paced, "sustained": sustained, "safe_state": safe_state,
         "onset": {**onsets, "link_minus_in_process_ms": None if a is None or b is None
                   else a - b, "trials": trials, "runs": runs,
-                  "measure": f"first true contact > {CONTACT_N} N to first rendered > "
-                             f"{RENDERED_N} N at or after it (a local helper)"},
+                  "measure": "acef.metrics.cue.onset_release on a 1 kHz grid of the leader's "
+                             "clock, CueParams defaults", "params": CueParams().as_dict()},
         "link_session": {k: link_telemetry[k] for k in ("states", "commands", "watchdog")},
         "server": {k: server_summary[k] for k in (
             "commands", "holds", "engagements", "worst_hold_after_ms", "steps", "seconds")},
@@ -240,8 +257,7 @@ def format_link_bench(result: dict) -> str:
         f"state age median {ms(age['median_ms'])}, p99 {ms(age['p99_ms'])}; the leader's "
         f"step {result['paced']['step_us']['median']:.0f} µs median",
         f"  sustained: {s['sent_hz']:.0f} commands/s sent, {s['server_received_hz']:.0f}/s "
-        f"received by the server ({s['server_lost']} lost, {s['dropped_at_send']} dropped at "
-        "send)",
+        f"received by the server ({s['dropped_at_send']} dropped at send: the queue was full)",
         f"  pulled cable: the robot held {ms(result['safe_state']['robot_worst_hold_after_ms'])} "
         f"after the last command at worst (budget {result['safe_state']['robot_budget_ms']:.0f}"
         f" ms); the leader let go {ms(result['safe_state']['leader_worst_let_go_after_ms'])} "

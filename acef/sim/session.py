@@ -60,6 +60,9 @@ def run_teleop(
     spec = get_spec(robot)
     layout = TableLayout()
     if follower != "sim":
+        if glove_port is not None:
+            raise InputError("--glove drives a dexterous hand, which does not travel over the "
+                             "link yet: leave out --follower (the robot in this process)")
         if view not in ("auto", "none"):
             raise InputError(f"--view {view} draws a follower simulated in this process; with "
                              "--follower tcp://... leave --view out (the robot is on the robot "

@@ -78,9 +78,11 @@ class Follower(Protocol):
 
 
 @runtime_checkable
-class RemoteFollower(Follower, Protocol):
-    """A follower on another machine (`acef.link.LinkFollower`): its state comes late or not
-    at all, so it says how far the loop may trust it."""
+class RemoteFollower(Protocol):
+    """What a follower on another machine (`acef.link.LinkFollower`) adds to `Follower`: its
+    state comes late or not at all, so it says how far the loop may trust it. (Only these
+    methods are checked at run time, so that `Follower` can grow without a remote follower
+    silently passing for a local one.)"""
 
     def cue_gain(self) -> float:
         """The share of the force cue to render, in [0, 1]: 1 while the state is fresh and the
