@@ -81,8 +81,7 @@ class Follower(Protocol):
 class RemoteFollower(Protocol):
     """What a follower on another machine (`acef.link.LinkFollower`) adds to `Follower`: its
     state comes late or not at all, so it says how far the loop may trust it. (Only these
-    methods are checked at run time, so that `Follower` can grow without a remote follower
-    silently passing for a local one.)"""
+    members, so that `isinstance` does not hinge on the optional ones of `Follower`.)"""
 
     def cue_gain(self) -> float:
         """The share of the force cue to render, in [0, 1]: 1 while the state is fresh and the
