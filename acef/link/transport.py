@@ -43,19 +43,21 @@ def _common(socket: zmq.Socket) -> zmq.Socket:
 
 def leader_socket(context: zmq.Context, address: str) -> zmq.Socket:
     """The leader's end, connecting to the robot server (and reconnecting by itself)."""
-    socket = _common(context.socket(zmq.DEALER))
+    check_address(address, "follower address")  # before a socket exists: an open one would
+    socket = _common(context.socket(zmq.DEALER))  # block the context's term()
     socket.setsockopt(zmq.IMMEDIATE, 1)
     socket.setsockopt(zmq.RECONNECT_IVL, int(RECONNECT_S * 1e3))
     socket.setsockopt(zmq.RECONNECT_IVL_MAX, int(4 * RECONNECT_S * 1e3))
-    socket.connect(check_address(address, "follower address"))
+    socket.connect(address)
     return socket
 
 
 def robot_socket(context: zmq.Context, address: str) -> zmq.Socket:
     """The robot server's end, listening on `address`."""
+    check_address(address, "bind address")
     socket = _common(context.socket(zmq.ROUTER))
     try:
-        socket.bind(check_address(address, "bind address"))
+        socket.bind(address)
     except zmq.ZMQError as exc:
         socket.close()
         raise DeviceError(f"cannot listen on {address}: {exc.strerror}; is another robot "
