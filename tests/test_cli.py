@@ -155,8 +155,8 @@ def test_cli_defaults_are_the_librarys():
                                                   "view": "view", "view_host": "view_host",
                                                   "view_port": "view_port",
                                                   "follower": "follower"}),
-        (parsed("robot-server"), defaults(run_robot_server),
-         {"backend": "backend", "bind": "bind", "ip": "ip", "port": "port", "rate": "rate_hz"}),
+        (parsed("robot-server"), defaults(run_robot_server), {"backend": "backend",
+                                                               "bind": "bind"}),
     ]
     for cli, library, names in pairs:
         for option, parameter in names.items():

@@ -106,9 +106,9 @@ class Process:
         self.popen.wait()
 
 
-def start_server(port: int, *options: str) -> Process:
+def start_server(port: int) -> Process:
     return Process("-m", "acef.cli", "robot-server", "--robot", "panda", "--bind",
-                   address(port), "--json", *options)
+                   address(port), "--json")
 
 
 def stop_server(server: Process) -> dict:
@@ -308,26 +308,13 @@ def test_the_wrong_robot_is_refused_in_one_line(ports):
     assert "drives 'panda'" in result.stderr and "--robot panda" in result.stderr
 
 
-def test_the_server_steps_its_backend_at_the_rate_asked_for(ports):
-    server_port, _ = ports
-    server = start_server(server_port, "--rate", "500")
-    link = LinkFollower(address(server_port), get_spec("panda"), 500.0, connect_timeout_s=60)
-    link.connect().close()
-    summary = stop_server(server)
-    assert link.welcome["dt"] == summary["dt"] == 0.002
-
-
-@pytest.mark.parametrize("options, says", [
-    (("--ip", "192.168.1.20"), "--ip and --port name a real robot's controller"),
-    (("--rate", "300"), "does not divide the 1000 Hz physics rate"),
-    (("--backend", "sim", "--bind", "udp://127.0.0.1:5555"), "is not tcp://HOST:PORT"),
-])
-def test_bad_robot_server_options_are_one_line(options, says):
+def test_a_bad_bind_address_is_one_line_and_no_hang():
     result = subprocess.run([sys.executable, "-m", "acef.cli", "robot-server", "--robot",
-                             "panda", "--seconds", "1", *options],
+                             "panda", "--seconds", "1", "--bind", "udp://127.0.0.1:5555"],
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
-    assert says in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert "is not tcp://HOST:PORT" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
 
 
 def test_no_server_is_one_clear_error():

@@ -20,12 +20,6 @@ def register(verbs: argparse._SubParsersAction) -> None:
                         help="; ".join(f"{k}: {doc}" for k, (doc, _) in BACKENDS.items()))
     server.add_argument("--bind", default="tcp://127.0.0.1:5555",
                         help="where to listen (tcp://0.0.0.0:5555: every interface)")
-    server.add_argument("--ip", help="a real robot's controller address (its --backend)")
-    server.add_argument("--port", type=int,
-                        help="the controller's command port, if not the vendor's (an emulator)")
-    server.add_argument("--rate", type=float, default=1000.0,
-                        help="control steps per second (Hz; sim: must divide the 1 kHz physics "
-                             "rate)")
     server.add_argument("--dead-time-ms", type=float, default=defaults.dead_time_s * 1e3,
                         help="the robot holds when no fresh command came for this long")
     server.add_argument("--align-bound", type=float, default=defaults.align_bound_rad,
@@ -51,8 +45,7 @@ def _robot_server(args: argparse.Namespace) -> int:
         signal.signal(signum, interrupt)  # SIGINT where a shell started us in the background
     config = EngageConfig(dead_time_s=args.dead_time_ms / 1e3,
                           align_bound_rad=args.align_bound, ramp_s=args.ramp_s)
-    summary = run_robot_server(args.robot, args.backend, args.bind, config, args.seconds,
-                               args.ip, args.port, args.rate)
+    summary = run_robot_server(args.robot, args.backend, args.bind, config, args.seconds)
     if args.json:
         print_json(summary)
         return 0

@@ -1,10 +1,8 @@
 """What `acef robot-server` drives: one robot behind a small interface.
 
 The simulated follower is one backend (`acef.sim.robot_server.SimBackend`); a real robot's
-follower is another (a `Follower` with these few more members), registered by name in
-`acef.sim.robot_server.BACKENDS`. The server calls `step` once per control period while the
-robot follows the leader and `hold` while it must not move; it reads the state after either,
-and calls `close` on every way out.
+adapter is another. The server calls `step` once per control period while the robot follows
+the leader and `hold` while it must not move; it reads the state after either.
 """
 
 from __future__ import annotations
@@ -53,6 +51,3 @@ class RobotBackend(Protocol):
     def contact_force(self) -> np.ndarray:
         """The contact force on the robot (N, base frame) where it is known (sim: the
         physics); an empty array where it is not."""
-
-    def close(self) -> None:
-        """Let go of the robot (a real one: stopped first); safe to call twice."""

@@ -1,14 +1,12 @@
 """`acef robot-server`: the robot PC's side — a follower backend behind `acef.link.server`.
 
-Backends by name in `BACKENDS`, each an opener `(spec, ip, port, dt) → RobotBackend`: `sim`,
-the simulated follower in its scene (the physics at 1 kHz under the soft controller, exactly as
-in-process). A real robot's follower is one more entry: it opens its controller at `ip`
-(`port` where it is not the vendor's), is stepped every `dt` and stops itself on `close`.
+Backends by name: `sim`, the simulated follower in its scene (the physics at 1 kHz under the
+soft controller, exactly as in-process). Real robots are further backends behind the same
+`acef.link.backend.RobotBackend` interface.
 """
 
 from __future__ import annotations
 
-import contextlib
 from collections.abc import Callable
 
 import numpy as np
@@ -21,7 +19,7 @@ from acef.robots.registry import get_spec
 from acef.robots.scene import ROBOT_PREFIX, TableLayout
 from acef.robots.spec import RobotSpec
 from acef.sim.contact import ContactForce
-from acef.sim.follower import SimFollower, substeps_for
+from acef.sim.follower import SimFollower
 
 UNLIMITED_RAD = 1e3  # the bound reported for a joint without limits (continuous)
 
@@ -29,9 +27,9 @@ UNLIMITED_RAD = 1e3  # the bound reported for a joint without limits (continuous
 class SimBackend:
     """The simulated follower as a robot server's backend: `hold` freezes its targets."""
 
-    def __init__(self, spec: RobotSpec, layout: TableLayout | None = None, substeps: int = 1):
+    def __init__(self, spec: RobotSpec, layout: TableLayout | None = None):
         self.spec = spec
-        self.follower = SimFollower(spec, layout, substeps=substeps)
+        self.follower = SimFollower(spec, layout)
         self.contact = ContactForce(self.follower.model)
         self._target = np.asarray(spec.home, float).copy()
         self._zero = np.zeros(spec.dof)
@@ -79,31 +77,16 @@ class SimBackend:
     def contact_force(self) -> np.ndarray:
         return self.contact.on_robot(self.follower.data)
 
-    def close(self) -> None:
-        """Nothing to let go of: the simulation ends with the process."""
 
-
-Opener = Callable[[RobotSpec, str | None, int | None, float], RobotBackend]
-
-
-def _sim(spec: RobotSpec, ip: str | None, port: int | None, dt: float) -> SimBackend:
-    if ip is not None or port is not None:
-        raise InputError("--ip and --port name a real robot's controller; the sim backend has "
-                         "none: leave them out, or pick a real robot's --backend")
-    layout = TableLayout()
-    return SimBackend(spec, layout, substeps_for(1.0 / dt, layout.timestep))
-
-
-BACKENDS: dict[str, tuple[str, Opener]] = {
-    "sim": ("the simulated follower in its scene (MuJoCo)", _sim),
+BACKENDS: dict[str, tuple[str, Callable[[RobotSpec], RobotBackend]]] = {
+    "sim": ("the simulated follower in its scene (MuJoCo)", SimBackend),
 }
 
 
-def make_backend(name: str, spec: RobotSpec, ip: str | None = None, port: int | None = None,
-                 dt: float = 0.001) -> RobotBackend:
+def make_backend(name: str, spec: RobotSpec) -> RobotBackend:
     if name not in BACKENDS:
         raise InputError(f"unknown robot backend {name!r}; valid: {', '.join(BACKENDS)}")
-    return BACKENDS[name][1](spec, ip, port, dt)
+    return BACKENDS[name][1](spec)
 
 
 def run_robot_server(
@@ -112,17 +95,10 @@ def run_robot_server(
     bind: str = "tcp://127.0.0.1:5555",
     config: EngageConfig | None = None,
     seconds: float | None = None,
-    ip: str | None = None,
-    port: int | None = None,
-    rate_hz: float = 1000.0,
 ) -> dict:
-    """Serve until `seconds` (None: until Ctrl-C or SIGTERM); returns the summary. The backend
-    is stepped at `rate_hz`, and closed (a real robot stopped) on every way out."""
-    if not rate_hz > 0:
-        raise InputError(f"--rate must be positive, got {rate_hz}")
-    with contextlib.ExitStack() as stack:
-        opened = make_backend(backend, get_spec(robot), ip, port, 1.0 / rate_hz)
-        stack.callback(opened.close)
-        server = RobotServer(opened, bind, config)
-        stack.callback(server.close)
+    """Serve until `seconds` (None: until Ctrl-C or SIGTERM); returns the summary."""
+    server = RobotServer(make_backend(backend, get_spec(robot)), bind, config)
+    try:
         return {**server.serve(seconds), "backend": backend}
+    finally:
+        server.close()
