@@ -131,6 +131,11 @@ def wait_for(condition, timeout: float = 60.0) -> None:
         time.sleep(0.01)
 
 
+def wait_until_serving(port: int) -> None:
+    """A leader that only says hello: the server is up once it is welcomed."""
+    LinkFollower(address(port), get_spec("panda"), 1e3, connect_timeout_s=60).connect().close()
+
+
 def leader_ticks(proxy: FaultProxy) -> int:
     """The commands the leader sent through the proxy, passed or not: one per tick, so the
     simulated operator's plan time in ms, however fast the loaded machine runs it."""
@@ -167,6 +172,7 @@ def test_cli_teleop_over_a_lossy_jittery_link(ports):
     """`acef teleop --follower` through drops, delay with jitter, reordering, duplicates."""
     server_port, proxy_port = ports
     server = start_server(server_port)
+    wait_until_serving(server_port)  # the CLI gives a server 5 s, a loaded machine may need more
     with FaultProxy(address(proxy_port), address(server_port), seed=1) as proxy:
         proxy.set(drop=0.1, delay_s=0.002, jitter_s=0.002, duplicate=0.05, reorder=0.05)
         teleop = subprocess.run(
@@ -252,8 +258,7 @@ def test_junk_from_raw_sockets_is_refused_counted_and_the_server_keeps_serving(p
     raw = context.socket(zmq.DEALER)
     raw.connect(address(server_port))
     try:
-        probe = LinkFollower(address(server_port), spec, 1000.0, connect_timeout_s=60)
-        probe.connect().close()  # the server is up
+        wait_until_serving(server_port)
         hello = encode("hello", 0, 1.0, robot="panda", client="x", rate_hz=1e3)
         junk = {
             "malformed": [b"\xc1\xc1", b"\x93\x01\x02\x03", b"not msgpack at all"],
@@ -298,8 +303,7 @@ def test_junk_from_raw_sockets_is_refused_counted_and_the_server_keeps_serving(p
 def test_the_wrong_robot_is_refused_in_one_line(ports):
     server_port, _ = ports
     server = start_server(server_port)
-    LinkFollower(address(server_port), get_spec("panda"), 1e3, connect_timeout_s=60).connect() \
-        .close()
+    wait_until_serving(server_port)
     result = subprocess.run(
         [sys.executable, "-m", "acef.cli", "teleop", "--robot", "xarm7", "--follower",
          address(server_port), "--seconds", "1"], capture_output=True, text=True, timeout=120)

@@ -20,7 +20,7 @@ from acef.errors import DeviceError, InputError
 from acef.link.engage import FOLLOWING
 from acef.link.messages import Message, MessageError, decode, encode
 from acef.link.telemetry import Arrivals, RoundTrip, Samples
-from acef.link.transport import check_address, drain, leader_socket, send
+from acef.link.transport import check_address, drain, leader_socket, send, wait_readable
 from acef.link.watchdog import RAMP_S, STALE_S, CueWatchdog
 from acef.robots.spec import RobotSpec
 
@@ -136,6 +136,14 @@ class LinkFollower:
             self._align_report_at = now + ALIGN_REPORT_EVERY_S
             log.warning("link: the robot waits for the leader to re-align (%.2f rad to go)",
                         self.align_error)
+
+    def listen(self, seconds: float) -> None:
+        """A sleep for the loop's clock (`RateClock(sleep=link.listen)`): states that arrive
+        meanwhile are read then, so their arrival times (the round trip, the clock offset) are
+        not rounded up to the next tick; the tick uses the newest as before."""
+        deadline = time.perf_counter() + seconds
+        while wait_readable(self.socket, deadline - time.perf_counter()):
+            self._read(time.perf_counter(), on_refusal=self._refused_in_session)
 
     def tcp_position(self) -> np.ndarray:
         return self._tcp

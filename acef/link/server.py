@@ -26,7 +26,7 @@ from acef.link.backend import RobotBackend
 from acef.link.engage import FOLLOWING, EngageConfig, Engagement
 from acef.link.messages import REASONS, Message, MessageError, decode, encode
 from acef.link.telemetry import Arrivals
-from acef.link.transport import drain, robot_socket, send
+from acef.link.transport import drain, robot_socket, send, wait_readable
 from acef.teleop.clock import RateClock
 
 log = logging.getLogger("acef.link")
@@ -65,9 +65,8 @@ class RobotServer:
 
     # ---------------------------------------------------------------------- one period
     def step(self) -> None:
+        self._take_in()
         now = time.perf_counter()
-        for frames in drain(self.socket):
-            self._receive(frames, now)
         if self._newest is not None:
             msg, arrived = self._newest
             self._newest = None
@@ -88,7 +87,7 @@ class RobotServer:
     def serve(self, seconds: float | None = None) -> dict:
         """Step in real time until `seconds` (None: until Ctrl-C / SIGTERM as
         KeyboardInterrupt); returns the summary."""
-        clock = RateClock(1.0 / self.backend.dt, realtime=True)
+        clock = RateClock(1.0 / self.backend.dt, realtime=True, sleep=self._listen)
         clock.start()
         start = time.perf_counter()
         stopped_by = "time"
@@ -125,6 +124,18 @@ class RobotServer:
             self.context.term()
 
     # ------------------------------------------------------------------------ messages
+    def _listen(self, seconds: float) -> None:
+        """The clock's sleep: take in what arrives while waiting for the next period, so that a
+        command's arrival (its dead time, its round trip) is not rounded up to a period."""
+        deadline = time.perf_counter() + seconds
+        while wait_readable(self.socket, deadline - time.perf_counter()):
+            self._take_in()
+
+    def _take_in(self) -> None:
+        now = time.perf_counter()
+        for frames in drain(self.socket):
+            self._receive(frames, now)
+
     def _receive(self, frames: list[bytes], now: float) -> None:
         peer = frames[0]
         try:

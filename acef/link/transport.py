@@ -4,13 +4,17 @@ One connection carries both directions: the leader's DEALER talks to the robot's
 the robot knows who commands it and answers only that peer. The leader's socket queues
 nothing while disconnected (`IMMEDIATE`): a command that cannot leave now is dropped and
 counted, never delivered late. Both sides read everything that has arrived and keep the
-newest (`drain`). Messages above `TRANSPORT_LIMIT` are refused by ZeroMQ itself, which drops
-that connection; below it, `acef.link.messages` refuses what it does not accept.
+newest (`drain`); a side that would sleep waits on its socket instead (`wait_readable`), so
+that what arrives is taken in, and stamped, when it arrives. Messages above `TRANSPORT_LIMIT`
+are refused by ZeroMQ itself, which drops that connection; below it, `acef.link.messages`
+refuses what it does not accept.
 """
 
 from __future__ import annotations
 
 import re
+import select
+import time
 
 import zmq
 
@@ -84,3 +88,16 @@ def drain(socket: zmq.Socket) -> list[list[bytes]]:
     while len(out) < DRAIN_LIMIT and socket.getsockopt(zmq.EVENTS) & zmq.POLLIN:
         out.append(socket.recv_multipart(zmq.NOBLOCK))  # cheaper than a failing recv
     return out
+
+
+def wait_readable(socket: zmq.Socket, seconds: float) -> bool:
+    """Wait at most `seconds` (finer than ZeroMQ's millisecond poll) for a message to read."""
+    deadline = time.perf_counter() + seconds
+    fd = socket.getsockopt(zmq.FD)  # edge-triggered: it wakes us; EVENTS says what is there
+    while True:
+        if socket.getsockopt(zmq.EVENTS) & zmq.POLLIN:
+            return True
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return False
+        select.select([fd], [], [], left)

@@ -35,6 +35,7 @@ from acef.robots.registry import get_spec
 from acef.robots.spec import RobotSpec
 from acef.sim.builder import ScriptedPlan, build_sim_teleop
 from acef.sim.demo import demo_plan
+from acef.sim.session import paced
 from acef.teleop.clock import RateClock
 
 GRID_HZ = 1000.0
@@ -98,7 +99,7 @@ def _connect(server: _Server, spec: RobotSpec) -> LinkFollower:
 def _paced(link: LinkFollower, spec: RobotSpec, seconds: float) -> dict:
     """Home targets at 1 kHz in real time: the round trip and the state's age."""
     home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
-    clock = RateClock(RATE_HZ, realtime=True)
+    clock = RateClock(RATE_HZ, realtime=True, sleep=link.listen)
     step_s = np.zeros(round(seconds * RATE_HZ))
     clock.start()
     for i in range(step_s.size):
@@ -147,7 +148,7 @@ def _pull_cables(spec: RobotSpec, server: _Server) -> dict:
     with FaultProxy(listen, server.address) as proxy:
         link = LinkFollower(listen, spec, RATE_HZ, connect_timeout_s=60.0).connect()
         home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
-        clock = RateClock(RATE_HZ, realtime=True)
+        clock = RateClock(RATE_HZ, realtime=True, sleep=link.listen)
         clock.start()
         for tick in range(round((1.0 + PULLS) * RATE_HZ)):
             if tick >= 1000 and tick % 500 == 0:  # 0.5 s pulled, 0.5 s back, from 1 s on
@@ -167,7 +168,7 @@ def _press(spec: RobotSpec, link: LinkFollower | None) -> dict:
     """The demo's approach and press in real time; the onset of the cue and the loop's misses."""
     system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), drive=link)
     loop = system.loop
-    loop.clock = RateClock(1.0 / loop.dt, realtime=True)
+    loop.clock = paced(loop.dt, link)
     n = round(PRESS_S / loop.dt)
     rendered_t, rendered = np.zeros(n), np.zeros((n, 3))
     contact_t, contact = np.zeros(n), np.zeros((n, 3))
@@ -196,7 +197,7 @@ def _press(spec: RobotSpec, link: LinkFollower | None) -> dict:
 def _return_home(link: LinkFollower, q: np.ndarray, spec: RobotSpec, seconds: float = 1.5) -> None:
     """Bring the robot server's robot back home in joint space, for the next trial."""
     home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
-    clock = RateClock(RATE_HZ, realtime=True)
+    clock = RateClock(RATE_HZ, realtime=True, sleep=link.listen)
     clock.start()
     n = round(seconds * RATE_HZ)
     for k in range(1, n + 1):
