@@ -321,6 +321,18 @@ def test_a_bad_bind_address_is_one_line_and_no_hang():
     assert len(result.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.parametrize("options, says", [
+    (("--view", "web"), "--view web draws a follower simulated in this process"),
+    (("--leader", "/dev/ttyUSB-none", "--glove", "14043"), "does not travel over the link"),
+])
+def test_what_the_link_cannot_carry_is_refused_in_one_line(options, says):
+    result = subprocess.run([sys.executable, "-m", "acef.cli", "teleop", "--follower",
+                             address(free_port()), "--seconds", "1", *options],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert says in result.stderr
+
+
 def test_no_server_is_one_clear_error():
     with pytest.raises(Exception, match="no robot server answered") as err:
         LinkFollower(address(free_port()), get_spec("panda"), 1e3,
