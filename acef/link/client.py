@@ -138,9 +138,10 @@ class LinkFollower:
                         self.align_error)
 
     def listen(self, seconds: float) -> None:
-        """A sleep for the loop's clock (`RateClock(sleep=link.listen)`): states that arrive
-        meanwhile are read then, so their arrival times (the round trip, the clock offset) are
-        not rounded up to the next tick; the tick uses the newest as before."""
+        """A sleep for a clock (`RateClock(sleep=link.listen)`) that reads the states arriving
+        meanwhile, so their arrival times (the round trip, the clock offset) are not rounded up
+        to the next tick (`acef bench link` measures so; the teleop loop's clock sleeps plainly,
+        as waking for every state costs a loaded machine deadlines)."""
         deadline = time.perf_counter() + seconds
         while wait_readable(self.socket, deadline - time.perf_counter()):
             self._read(time.perf_counter(), on_refusal=self._refused_in_session)

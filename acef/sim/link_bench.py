@@ -2,7 +2,10 @@
 
 - **Round trip** at the loop's 1 kHz: the time a command takes to reach the server and its
   state to come back, less the time the server held it (`RoundTrip`); and the one-way age of
-  the state each tick used.
+  the state each tick used. Here the leader sleeps on its socket (`LinkFollower.listen`), so
+  a state's arrival is stamped when it comes, not at the next tick; the teleop loop does not
+  (its clock sleeps plainly: waking for every state cost it deadlines on a loaded machine),
+  so a teleop summary's round trip also holds up to one leader tick.
 - **Sustained rate**: commands sent as fast as the leader side can, and how many the server
   took in (a fresh server, so its count is this phase's alone).
 - **Time to the safe state**: the cable pulled three times through `FaultProxy`; how long
@@ -35,7 +38,6 @@ from acef.robots.registry import get_spec
 from acef.robots.spec import RobotSpec
 from acef.sim.builder import ScriptedPlan, build_sim_teleop
 from acef.sim.demo import demo_plan
-from acef.sim.session import paced
 from acef.teleop.clock import RateClock
 
 GRID_HZ = 1000.0
@@ -148,7 +150,7 @@ def _pull_cables(spec: RobotSpec, server: _Server) -> dict:
     with FaultProxy(listen, server.address) as proxy:
         link = LinkFollower(listen, spec, RATE_HZ, connect_timeout_s=60.0).connect()
         home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
-        clock = RateClock(RATE_HZ, realtime=True, sleep=link.listen)
+        clock = RateClock(RATE_HZ, realtime=True)
         clock.start()
         for tick in range(round((1.0 + PULLS) * RATE_HZ)):
             if tick >= 1000 and tick % 500 == 0:  # 0.5 s pulled, 0.5 s back, from 1 s on
@@ -168,7 +170,7 @@ def _press(spec: RobotSpec, link: LinkFollower | None) -> dict:
     """The demo's approach and press in real time; the onset of the cue and the loop's misses."""
     system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), drive=link)
     loop = system.loop
-    loop.clock = paced(loop.dt, link)
+    loop.clock = RateClock(1.0 / loop.dt, realtime=True)
     n = round(PRESS_S / loop.dt)
     rendered_t, rendered = np.zeros(n), np.zeros((n, 3))
     contact_t, contact = np.zeros(n), np.zeros((n, 3))
@@ -197,7 +199,7 @@ def _press(spec: RobotSpec, link: LinkFollower | None) -> dict:
 def _return_home(link: LinkFollower, q: np.ndarray, spec: RobotSpec, seconds: float = 1.5) -> None:
     """Bring the robot server's robot back home in joint space, for the next trial."""
     home, zero = np.asarray(spec.home, float), np.zeros(spec.dof)
-    clock = RateClock(RATE_HZ, realtime=True, sleep=link.listen)
+    clock = RateClock(RATE_HZ, realtime=True)
     clock.start()
     n = round(seconds * RATE_HZ)
     for k in range(1, n + 1):

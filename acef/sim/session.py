@@ -29,13 +29,6 @@ from acef.view.web import LOOPBACK
 HARDWARE_RATE_HZ = 500.0  # the leader's bus tops out near 700 Hz (`acef bench bus`)
 
 
-def paced(dt: float, link: LinkFollower | None) -> RateClock:
-    """The loop's real-time clock; with a link it sleeps listening for the robot's states."""
-    if link is None:
-        return RateClock(1.0 / dt, realtime=True)
-    return RateClock(1.0 / dt, realtime=True, sleep=link.listen)
-
-
 def run_teleop(
     robot: str,
     leader_port: str = "sim",
@@ -86,7 +79,7 @@ def run_teleop(
             system = build_sim_teleop(spec, ScriptedPlan(plan or demo_plan()),
                                       feedback=feedback, drive=link)
             loop = system.loop
-            loop.clock = paced(loop.dt, link)
+            loop.clock = RateClock(1.0 / loop.dt, realtime=True)
             live = open_view(view, loop, system.follower, person=False, host=view_host,
                              port=view_port, status=Status(mode="acef teleop: the simulated "
                                                            "operator on the simulated leader"))
@@ -102,8 +95,6 @@ def run_teleop(
             trigger_id, trigger_calibration, accept_slow_usb, glove_port, hand_calibration,
             start_q=None if link is None else link.q,
         )
-        if link is not None:
-            session.loop.clock = paced(session.loop.dt, link)
         live = open_view(view, session.loop, sim, person=True, host=view_host,
                          port=view_port, status=Status(mode=f"acef teleop: {spec.name} on the "
                                                        "leader arm (haptics on)"))
