@@ -16,13 +16,26 @@ from acef.cli.options import (
     print_json,
 )
 
+LEADER_TYPES = {"acef": "acef", "joint-copy": "joint_copy"}  # CLI name → library device
+
 
 def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.followers import BACKENDS
     from acef.sim.session import HARDWARE_RATE_HZ
 
     teleop = verbs.add_parser("teleop", help="the closed loop on real or simulated parts")
     add_robot(teleop)
+    teleop.add_argument("--backend", choices=["sim", *BACKENDS], default="sim",
+                        help="the follower: sim (simulated) or a real robot in this process "
+                             "(README 'Real robots')")
+    teleop.add_argument("--ip", help="the real robot's controller address (--backend)")
+    teleop.add_argument("--port", type=int,
+                        help="the controller's command port, if not the vendor's (an emulator)")
     teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
+    teleop.add_argument("--leader-type", choices=list(LEADER_TYPES), default="acef",
+                        help="acef: the 3-DoF leader with IK and the force cue; joint-copy: a "
+                             "GELLO-style replica of the robot, one Dynamixel per joint, read "
+                             "only (no IMU, no cue)")
     teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
     teleop.add_argument("--follower", default="sim",
                         help="the robot: sim (simulated, in this process) or tcp://HOST:PORT "
@@ -42,7 +55,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
     teleop.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     teleop.add_argument("--rate", type=float, default=HARDWARE_RATE_HZ,
                         help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
-    add_feedback(teleop)
+    add_feedback(teleop, default=None)  # on with ACE-F; a joint-copy leader has no cue
     add_slow_usb(teleop)
     add_input(teleop)
     add_view(teleop)
@@ -63,6 +76,9 @@ def _teleop(args: argparse.Namespace) -> int:
 
     if args.leader == "sim" and args.trigger_id is not None:
         raise InputError("--trigger-id needs a real leader (--leader PORT)")
+    leader_type = LEADER_TYPES[args.leader_type]
+    if args.feedback is None:
+        args.feedback = "on" if leader_type == "acef" else "off"
     if args.leader == "sim" and args.glove is not None:
         raise InputError("--glove needs a real leader (--leader PORT); for the simulated glove "
                          "profile run `acef demo --robot panda-inspire --hand glove`")
@@ -72,9 +88,14 @@ def _teleop(args: argparse.Namespace) -> int:
     if args.input != "leader" and args.follower != "sim":
         raise InputError("--follower tcp://... needs the leader (--input leader): the keyboard "
                          "and the SpaceMouse drive the simulated robot in this process")
+    if args.input != "leader" and leader_type != "acef":
+        raise InputError("--leader-type joint-copy is a leader; leave out --input")
     view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
         if args.input != "leader":
+            if args.backend != "sim":
+                raise InputError(f"--backend {args.backend} takes the leader's targets; "
+                                 "drop --input (keyboard and SpaceMouse drive the simulation)")
             result = run_input_teleop(
                 get_spec(args.robot), args.input, args.seconds, args.rate,
                 feedback_config(args), args.task, task_options(args), **view)
@@ -84,7 +105,9 @@ def _teleop(args: argparse.Namespace) -> int:
                 args.calibration, feedback_config(args), trigger_id=args.trigger_id,
                 trigger_calibration=args.trigger_calibration,
                 accept_slow_usb=args.accept_slow_usb, glove_port=args.glove,
-                hand_calibration=args.hand_calibration, follower=args.follower, **view,
+                hand_calibration=args.hand_calibration, follower=args.follower,
+                backend=args.backend, robot_ip=args.ip, robot_port=args.port,
+                leader_type=leader_type, **view,
             )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)

@@ -488,7 +488,9 @@ def run_episode(ep: EpisodeSystem, session: RecordingSession) -> dict[str, Any]:
         # ended at the first instant of success would teach a policy to stop at the threshold
         metrics = run_trial(ep.system, ep.duration, stop_on_success=False, tick=tick)
         success, timed_out = bool(metrics["success"]), bool(metrics["timed_out"])
-        ending = "timed out" if timed_out else "operator stopped"
+        ending = ("timed out" if timed_out else "ended by the task" if ep.task.failure
+                  else "operator stopped")
+        metrics = {**metrics, "failure": ep.task.failure}  # the task's own cause, not the trial's
     cause = failure_cause(success, progress, metrics, ending)
     return {"success": success, "failure": cause or "", "time_s": float(metrics["time_s"]),
             "timed_out": timed_out, "phase": str(getattr(ep.system.operator, "label", "")),
@@ -681,9 +683,9 @@ def record_hardware(
 
     spec = get_spec(robot)
     config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
-    layout = TableLayout()
-    scene = build_scene(spec, layout)
     task_obj = make_task(task) if task is not None else None
+    layout = task_obj.layout if task_obj is not None else TableLayout()  # Wipe's is higher
+    scene = build_scene(spec, layout)
     if task_obj is not None:
         task_obj.build(scene, np.random.default_rng(seed))
     xml = portable_scene_xml(spec, scene)
