@@ -314,7 +314,8 @@ def test_every_command_builder_output_parses_with_the_real_parser() -> None:
     from acef.devices.imu import READERS
 
     sample = {"port": ["/dev/ttyUSB0", "/dev/serial/by-id/usb-FTDI x"],
-              "leader": ["/dev/ttyUSB0"], "imu": ["/dev/ttyACM0"], "imu_kind": sorted(READERS)}
+              "leader": ["/dev/ttyUSB0"], "imu": ["/dev/ttyACM0"], "imu_kind": sorted(READERS),
+              "robot": ["panda", "xarm6"]}
     parser = build_parser()
     functions = [f for _, f in inspect.getmembers(builders, inspect.isfunction)
                  if f.__module__ == builders.__name__]

@@ -110,7 +110,7 @@ def _report(args: argparse.Namespace) -> int:
 
     if not args.results:
         raise InputError("acef experiment report needs --results DIR (where the runs were "
-                         "saved with `acef experiment NAME --results DIR`)")
+                         "saved with e.g. `acef experiment stacking --results DIR`)")
     table = readme_table(load(args.results), args.results)
     if args.readme:
         update_readme(args.readme, table)

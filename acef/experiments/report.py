@@ -80,7 +80,7 @@ def load(folder: str | Path) -> list[dict]:
     names = [n for n in ORDER if n in found] + sorted(set(found) - set(ORDER))
     if not names:
         raise InputError(f"no experiment results (NAME.json) in {folder}; run "
-                         f"`acef experiment NAME --results {folder}` first")
+                         f"e.g. `acef experiment stacking --results {folder}` first")
     return [json.loads(found[n].read_text("utf-8")) for n in names]
 
 

@@ -66,8 +66,8 @@ def view_episode(path: str | Path, episode: int, out: str | Path | None = None,
         cams = [k for k in features if k.startswith(CAMERA_PREFIX)]
         missing = [k for k in PLOT_KEYS if k not in features]
         if not cams or missing:
-            raise InputError(f"{path}: no {missing or 'camera images'} to show; `acef record` "
-                             "writes both")
+            raise InputError(f"{path}: no {missing or 'camera images'} to show; `acef record "
+                             "--out DIR` writes both")
         ep = reader.read_episode(episode, [*cams, *PLOT_KEYS])
         fps = round(float(reader.env_args.get("env_kwargs", {}).get("record_hz", 20.0)))
         attrs = ep["attrs"]
