@@ -80,27 +80,21 @@ def load(folder: str | Path) -> list[dict]:
     names = [n for n in ORDER if n in found] + sorted(set(found) - set(ORDER))
     if not names:
         raise InputError(f"no experiment results (NAME.json) in {folder}; run "
-                         f"`acef experiment dragging --results {folder}` (or another) first")
+                         f"e.g. `acef experiment stacking --results {folder}` first")
     return [json.loads(found[n].read_text("utf-8")) for n in names]
 
 
 def _verdicts(result: dict, headline: bool) -> str:
-    """The paper's own comparisons (headline), each as 'treatment vs baseline: metric verdict,
-    …'; or a count of the verdicts of every other one (its parts: the cue, the device)."""
+    """'Metric: verdict' for the paper's own comparisons (headline) or every other one."""
     rows = [c for c in result["comparisons"] if c["verdict"] is not None
             and c["effect"].startswith("paper's") == headline]
     if not rows:
         return "—"
-    if not headline:
-        counts = Counter(c["verdict"] for c in rows)
-        return ", ".join(f"{counts[v]} {v}" for v in ("agrees", "disagrees", "inconclusive")
-                         if counts[v])
-    pairs: dict[str, list[str]] = {}
-    for c in rows:
-        label = result["conditions"]
-        pair = f"{label[c['treatment']]} vs {label[c['baseline']]}"
-        pairs.setdefault(pair, []).append(f"{c['title']} *{c['verdict']}*")
-    return "; ".join(f"{pair}: {', '.join(verdicts)}" for pair, verdicts in pairs.items())
+    if headline:
+        return "; ".join(f"{c['title']}: {c['verdict']}" for c in rows)
+    counts = Counter(c["verdict"] for c in rows)
+    return ", ".join(f"{counts[v]} {v}" for v in ("agrees", "disagrees", "inconclusive")
+                     if counts[v])
 
 
 def readme_table(results: list[dict], folder: str) -> str:

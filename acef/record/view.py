@@ -67,7 +67,7 @@ def view_episode(path: str | Path, episode: int, out: str | Path | None = None,
         missing = [k for k in PLOT_KEYS if k not in features]
         if not cams or missing:
             raise InputError(f"{path}: no {missing or 'camera images'} to show; `acef record "
-                             "--task lift --out DIR` writes both")
+                             "--out DIR` writes both")
         ep = reader.read_episode(episode, [*cams, *PLOT_KEYS])
         fps = round(float(reader.env_args.get("env_kwargs", {}).get("record_hz", 20.0)))
         attrs = ep["attrs"]
