@@ -85,16 +85,22 @@ def load(folder: str | Path) -> list[dict]:
 
 
 def _verdicts(result: dict, headline: bool) -> str:
-    """'Metric: verdict' for the paper's own comparisons (headline) or every other one."""
+    """The paper's own comparisons (headline), each as 'treatment vs baseline: metric verdict,
+    …'; or a count of the verdicts of every other one (its parts: the cue, the device)."""
     rows = [c for c in result["comparisons"] if c["verdict"] is not None
             and c["effect"].startswith("paper's") == headline]
     if not rows:
         return "—"
-    if headline:
-        return "; ".join(f"{c['title']}: {c['verdict']}" for c in rows)
-    counts = Counter(c["verdict"] for c in rows)
-    return ", ".join(f"{counts[v]} {v}" for v in ("agrees", "disagrees", "inconclusive")
-                     if counts[v])
+    if not headline:
+        counts = Counter(c["verdict"] for c in rows)
+        return ", ".join(f"{counts[v]} {v}" for v in ("agrees", "disagrees", "inconclusive")
+                         if counts[v])
+    pairs: dict[str, list[str]] = {}
+    for c in rows:
+        label = result["conditions"]
+        pair = f"{label[c['treatment']]} vs {label[c['baseline']]}"
+        pairs.setdefault(pair, []).append(f"{c['title']} *{c['verdict']}*")
+    return "; ".join(f"{pair}: {', '.join(verdicts)}" for pair, verdicts in pairs.items())
 
 
 def readme_table(results: list[dict], folder: str) -> str:
