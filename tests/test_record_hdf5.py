@@ -232,6 +232,11 @@ def test_dataset_info_numbers(recorded):
     assert "failed  1: unknown" in text
     assert f"frames    {sum(LENGTHS)}" in text
     assert "obs/wrist_image" in text
+    # a successful episode's empty cause is shown as none; per-episode metrics are not listed
+    text = format_info({**info, "attrs": {"failure": {"": 2},
+                                          "task_metrics": {'{"h": 0.2}': 1, '{"h": 0.3}': 1}}})
+    assert "  failure         (none): 2" in text
+    assert "  task_metrics    2 records (--json)" in text and '"h"' not in text
 
 
 def test_pack_makes_a_standalone_file(recorded, tmp_path):

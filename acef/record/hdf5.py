@@ -659,7 +659,10 @@ def format_info(info: Mapping[str, Any]) -> str:
     if info["attrs"]:
         lines.append("episode attributes")
         for key, counts in info["attrs"].items():
-            shown = ", ".join(f"{v}: {n}" for v, n in list(counts.items())[:8])
+            if all(v.startswith("{") for v in counts):  # per-episode metrics: see --json
+                lines.append(f"  {key:<16}{sum(counts.values())} records (--json)")
+                continue
+            shown = ", ".join(f"{v or '(none)'}: {n}" for v, n in list(counts.items())[:8])
             more = f", … ({len(counts)} values)" if len(counts) > 8 else ""
             lines.append(f"  {key:<16}{shown}{more}")
     return "\n".join(lines)
