@@ -20,7 +20,7 @@ from acef.errors import DeviceError, InputError
 from acef.link.engage import FOLLOWING
 from acef.link.messages import Message, MessageError, decode, encode
 from acef.link.telemetry import Arrivals, RoundTrip, Samples
-from acef.link.transport import check_address, drain, leader_socket, send
+from acef.link.transport import check_address, drain, leader_socket, send, wait_readable
 from acef.link.watchdog import RAMP_S, STALE_S, CueWatchdog
 from acef.robots.spec import RobotSpec
 
@@ -111,6 +111,10 @@ class LinkFollower:
     def set_gripper(self, closure: float) -> None:
         self._grip = float(closure)
 
+    def set_hand(self, targets: np.ndarray) -> None:
+        raise InputError("a dexterous hand does not travel over the link yet: run the glove "
+                         "profile with the follower in this process (--follower sim)")
+
     def step(self, q_target: np.ndarray, qd_target: np.ndarray,
              qdd_target: np.ndarray | None = None) -> None:
         now = time.perf_counter()
@@ -132,6 +136,15 @@ class LinkFollower:
             self._align_report_at = now + ALIGN_REPORT_EVERY_S
             log.warning("link: the robot waits for the leader to re-align (%.2f rad to go)",
                         self.align_error)
+
+    def listen(self, seconds: float) -> None:
+        """A sleep for a clock (`RateClock(sleep=link.listen)`) that reads the states arriving
+        meanwhile, so their arrival times (the round trip, the clock offset) are not rounded up
+        to the next tick (`acef bench link` measures so; the teleop loop's clock sleeps plainly,
+        as waking for every state costs a loaded machine deadlines)."""
+        deadline = time.perf_counter() + seconds
+        while wait_readable(self.socket, deadline - time.perf_counter()):
+            self._read(time.perf_counter(), on_refusal=self._refused_in_session)
 
     def tcp_position(self) -> np.ndarray:
         return self._tcp

@@ -122,6 +122,9 @@ def run_teleop(
     if follower != "sim" and backend != "sim":
         raise InputError("--follower tcp://... and --backend both name the robot: use --backend "
                          "on the robot PC's `acef robot-server`, --follower on the leader PC")
+    if follower != "sim" and glove_port is not None:
+        raise InputError("--glove drives a dexterous hand, which does not travel over the "
+                         "link yet: leave out --follower (the robot in this process)")
     if follower != "sim" or backend != "sim" or joint_copy:
         if view not in ("auto", "none"):
             raise InputError(f"--view {view} draws a follower simulated in this process, not "
