@@ -43,7 +43,16 @@ SWEEPS: dict[str, tuple[str, tuple[float, ...]]] = {
     "scale": ("workspace scale", (1.0, 1.5, 2.0)),
     "follower_gain": ("follower gains (x spec Kp)", (0.5, 1.0, 3.0)),
 }
-TRADE_OFF = {"alpha": (1e4, 1e5, 1e6), "v_ref": (0.005, 0.02, 0.08)}
+# Trade-off curves: what buys onset and what it costs. alpha x v_ref trades free motion in
+# fast sweeps for onset at brisk touches; the spring K (with D scaled alongside, at the
+# defaults' ratio) trades passivity and free motion for onset at slow touches.
+CURVES: dict[str, list[tuple[str, dict[str, float]]]] = {
+    "alpha x v_ref": [(f"alpha = {a:g}, v_ref = {v:g}", {"alpha": a, "v_ref": v})
+                      for a in (1e4, 1e5, 1e6) for v in (0.002, 0.005, 0.02, 0.08)],
+    "K, with D = K / 18.75": [(f"K = {k:g}, D = {k / 18.75:g}",
+                               {"stiffness": k, "damping": k / 18.75})
+                              for k in (75.0, 150.0, 300.0, 450.0, 600.0)],
+}
 SETUP_FIELDS = ("scale", "follower_gain")
 
 
@@ -128,8 +137,8 @@ def run_study(robot: str = "panda", base: CueSetup | None = None,
     for name, (title, values) in SWEEPS.items():
         current = getattr(base, name) if name in SETUP_FIELDS else getattr(base.feedback, name)
         points += [("rows", f"{title} = {v:g}", {name: v}) for v in values if v != current]
-    points += [("trade_off", f"alpha = {a:g}, v_ref = {v:g}", {"alpha": a, "v_ref": v})
-               for a in TRADE_OFF["alpha"] for v in TRADE_OFF["v_ref"]]
+    points += [(curve, label, changes) for curve, entries in CURVES.items()
+               for label, changes in entries]
     setups = {repr(setup_with(base, **changes)): setup_with(base, **changes)
               for _, _, changes in points}
     keys = list(setups)
@@ -137,13 +146,14 @@ def run_study(robot: str = "panda", base: CueSetup | None = None,
         results = dict(zip(keys, pool.map(_evaluate_with_ceiling,
                                           [(setups[k], k == keys[0]) for k in keys]),
                            strict=True))
-    out: dict[str, list[dict]] = {"rows": [], "trade_off": []}
+    out: dict[str, list[dict]] = {"rows": [], **{curve: [] for curve in CURVES}}
     for table, label, changes in points:
         result = results[repr(setup_with(base, **changes))]
         out[table].append({**row(label, result), "changes": changes})
     return {"robot": robot, "defaults": dataclasses.asdict(base.feedback),
-            "scale": base.scale, "follower_gain": base.follower_gain, **out,
-            "pareto": pareto(out["trade_off"]),
+            "scale": base.scale, "follower_gain": base.follower_gain, "rows": out["rows"],
+            "curves": {curve: {"points": out[curve], "pareto": pareto(out[curve])}
+                       for curve in CURVES},
             "estimator_ceiling": results[keys[0]]["press_hold_release"]["estimator_ceiling"]}
 
 
@@ -200,10 +210,11 @@ def format_markdown(study: dict) -> str:
         "",
         *_table(study["rows"]),
         "",
-        "Trade-off (alpha x v_ref; Pareto front on PHR onset vs PHR free-motion rms marked *):",
-        "",
-        *_table([{**p, "label": p["label"] + (" *" if p["label"] in study["pareto"] else "")}
-                 for p in study["trade_off"]]),
+        *[line for name, curve in study["curves"].items() for line in (
+            "", f"Trade-off, {name} (* marks the Pareto front of PHR onset and PHR free-motion "
+            "rms):", "",
+            *_table([{**p, "label": p["label"] + (" *" if p["label"] in curve["pareto"] else "")}
+                     for p in curve["points"]]))],
         "",
         "What limits in-contact r on PHR (an uncapped linear renderer of each signal, i.e. the "
         "best any gain reaches): " + "; ".join(
