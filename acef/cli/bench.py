@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from acef.cli.options import add_json, print_json
+from acef.cli.options import add_hand, add_json, print_json
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -20,6 +20,19 @@ def register(verbs: argparse._SubParsersAction) -> None:
                        help="bus: emulated USB latency timer (1 ms: a tuned FTDI adapter)")
     bench.add_argument("--emulator", choices=["thread", "process"], default="thread",
                        help="bus: run the emulator in a thread or its own process")
+    bench.add_argument("--demos", type=int, default=50, help="learn: Lift demonstrations")
+    bench.add_argument("--target", type=float, default=0.8,
+                       help="learn: the success rate that ends the run")
+    bench.add_argument("--eval-every", type=int, default=2000,
+                       help="learn: training steps between evaluations")
+    bench.add_argument("--eval-episodes", type=int, default=10,
+                       help="learn: rollouts per evaluation")
+    bench.add_argument("--max-steps", type=int, default=30000, help="learn: give up here")
+    bench.add_argument("--out", default="runs/bench_learn",
+                       help="learn: work folder (its demonstrations are reused)")
+    add_hand(bench)
+    bench.add_argument("--rounds", type=int, default=1,
+                       help="view: how many times each condition runs (interleaved)")
     bench.add_argument("--study", action="store_true",
                        help="feedback: the parameter study (minutes) instead of one evaluation")
     add_json(bench)
@@ -58,7 +71,7 @@ def _bus(args: argparse.Namespace) -> int:
 def _tick(args: argparse.Namespace) -> int:
     from acef.sim.demo import format_summary, run_demo
 
-    summary = run_demo(args.robot or "panda", args.seconds)
+    summary = run_demo(args.robot or "panda", args.seconds, hand_input=args.hand)
     if args.json:
         print_json({"robot": summary["robot"], "stages": summary["stages"],
                     "loop": summary["loop"], "realtime_factor": summary["realtime_factor"]})
@@ -69,6 +82,45 @@ def _tick(args: argparse.Namespace) -> int:
     return 0
 
 
+def _link(args: argparse.Namespace) -> int:
+    from acef.sim.link_bench import format_link_bench, run_link_bench
+
+    result = run_link_bench(args.robot or "panda", seconds=args.seconds)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_link_bench(result))
+    return 0
+
+
+def _learn(args: argparse.Namespace) -> int:
+    from acef.cli.learn import learn_package
+
+    learn_package()  # one clear message if torch is missing
+    from acef.learn.bench import bench_learn
+
+    result = bench_learn(demos=args.demos, target=args.target, eval_every=args.eval_every,
+                         eval_episodes=args.eval_episodes, max_steps=args.max_steps,
+                         out_dir=args.out)
+    if args.json:
+        print_json(result)
+        return 0
+    print(f"ACT ({result['inputs']}) on {result['demos']} {result['task']} demonstrations: "
+          f"{result['samples_per_s']:.0f} samples/s")
+    if result["reached_target"]:
+        print(f"{100 * result['target']:.0f} % success after {result['steps_to_target']} steps"
+              f", {result['seconds_to_target']:.0f} s ({result['train_seconds_to_target']:.0f}"
+              " s training)")
+    else:
+        print(f"target {100 * result['target']:.0f} % not reached in {args.max_steps} steps")
+    return 0
+
+
+def _view(args: argparse.Namespace) -> int:
+    from acef.view.bench import bench_view, format_rows
+
+    rows = bench_view(args.seconds, args.robot or "panda", args.rounds)
+    print_json(rows) if args.json else print(format_rows(rows))
 def _feedback(args: argparse.Namespace) -> int:
     from acef.experiments import cue_study
     from acef.sim.cue import CueSetup, format_cue, format_targets
@@ -99,6 +151,11 @@ BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "ik": ("augmented IK vs plain mink", _ik),
     "bus": ("Dynamixel loop rate through the emulator", _bus),
     "tick": ("the teleop loop's stages on the demo", _tick),
+    "learn": ("ACT training throughput and time to the target Lift success from pixels",
+              _learn),
+    "view": ("missed deadlines without and with the live view (and a browser)", _view),
     "feedback": ("the force cue on the demo, press-hold-release and payloads (--study: "
                  "the parameter study)", _feedback),
+    "link": ("the leader-robot link on loopback: round trip, rate, cue onset vs in-process",
+             _link),
 }

@@ -30,6 +30,9 @@ from acef.sim.cue import (
     target_values,
 )
 from acef.sim.runlog import CONTACT_WINDOW_S, RunLog, run_scenario
+from acef.teleop.clock import RateClock
+from acef.view import Status, open_view
+from acef.view.web import LOOPBACK
 
 NOMINAL_SECONDS = 10.8
 
@@ -165,11 +168,29 @@ def run_demo(
     seconds: float = NOMINAL_SECONDS,
     out: Path | None = None,
     feedback: FeedbackConfig | None = None,
+    hand_input: str = "trigger",
+    view: str = "auto",
+    view_host: str = LOOPBACK,
+    view_port: int = 0,
 ) -> dict:
+    """The scored demo; `hand_input="glove"` closes a dexterous hand through the glove; with a
+    view (`--view web|native`) it runs in real time, to be watched."""
     spec = get_spec(robot)
     config = feedback or FeedbackConfig()
-    system = build_sim_teleop(spec, ScriptedPlan(demo_plan(seconds)), feedback=config)
-    log, wall = run_scenario(system, system.duration)
+    with build_sim_teleop(spec, ScriptedPlan(demo_plan(seconds)), feedback=config,
+                          hand_input=hand_input) as system:
+        live = open_view(view, system.loop, system.follower, person=False, host=view_host,
+                         port=view_port, status=Status(mode=f"acef demo: {spec.name}, simulated "
+                                                       "operator on the simulated leader"))
+        try:
+            if live is not None:
+                system.loop.clock = RateClock(1.0 / system.loop.dt, realtime=True)
+                system.loop.clock.start()
+            log, wall = run_scenario(system, system.duration,
+                                     live.publish if live is not None else None)
+        finally:
+            if live is not None:
+                live.close()
     summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
     telemetry = system.loop.telemetry()
     summary["stages"] = telemetry.pop("stages")

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from acef.sim.builder import SimTeleop
+from acef.teleop.loop import Tick
 
 CONTACT_WINDOW_S = 0.02  # the true force is read as a 50 Hz force sensor would
 
@@ -45,8 +47,10 @@ def smoothed(signal: np.ndarray, window: int) -> np.ndarray:
     return np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="valid"), 0, padded)
 
 
-def run_scenario(system: SimTeleop, seconds: float) -> tuple[RunLog, float]:
-    """Tick the loop for `seconds` of simulated time; returns the log and the wall time."""
+def run_scenario(system: SimTeleop, seconds: float,
+                 on_tick: Callable[[Tick], None] | None = None) -> tuple[RunLog, float]:
+    """Tick the loop for `seconds` of simulated time; returns the log and the wall time.
+    `on_tick` (e.g. a live view's `publish`) sees every tick."""
     loop, rig = system.loop, system.rig
     n = round(seconds / loop.dt)
     cols = {name: np.zeros((n, 3)) for name in (
@@ -57,6 +61,8 @@ def run_scenario(system: SimTeleop, seconds: float) -> tuple[RunLog, float]:
     start = time.perf_counter()
     for i in range(n):
         tick = loop.tick()
+        if on_tick is not None:
+            on_tick(tick)
         stamps[i] = tick.time
         cols["rendered"][i] = system.workspace.direction_to_robot(tick.feedback.force)
         cols["felt"][i] = system.workspace.direction_to_robot(system.operator.hand.felt_force)

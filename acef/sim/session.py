@@ -1,23 +1,30 @@
-"""`acef teleop` with the simulated follower: on the real leader, or on the simulated operator.
+"""`acef teleop`: on the real leader, or on the simulated operator; the follower in-process
+or on a robot server.
 
 `--leader PORT` opens the Dynamixel leader through its calibration (`open_hardware_session`:
 every device checked, the motors armed last); `--leader sim` puts the simulated operator on
 the simulated leader and runs the demo's plan in real time. The follower is the simulated
-robot, stepping `substeps_for(rate)` physics steps per tick.
+robot in this process, stepping `substeps_for(rate)` physics steps per tick, or with
+`follower="tcp://HOST:PORT"` the robot of an `acef robot-server` (`acef.link.LinkFollower`):
+the IK stays here, next to the leader, and sends joint targets.
 """
 
 from __future__ import annotations
 
 import contextlib
 
+from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
+from acef.link.client import CONNECT_TIMEOUT_S, LinkFollower
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
+from acef.sim.builder import Plan, ScriptedPlan, build_sim_teleop
 from acef.sim.demo import demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
 from acef.teleop.session import SessionResult, drive, open_hardware_session
+from acef.view import Status, open_view
+from acef.view.web import LOOPBACK
 
 HARDWARE_RATE_HZ = 500.0  # the leader's bus tops out near 700 Hz (`acef bench bus`)
 
@@ -34,23 +41,60 @@ def run_teleop(
     trigger_id: int | None = None,
     trigger_calibration: str | None = None,
     accept_slow_usb: bool = False,
+    glove_port: int | None = None,
+    hand_calibration: str | None = None,
+    view: str = "auto",
+    view_host: str = LOOPBACK,
+    view_port: int = 0,
+    follower: str = "sim",
+    plan: Plan | None = None,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
 ) -> SessionResult:
-    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware)."""
+    """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware).
+
+    `view` (`acef.view.VIEWS`): the live view; "auto" opens one for a person on the leader.
+    `follower`: "sim" (in this process) or a robot server's tcp://HOST:PORT (no live view
+    here: the view draws a follower simulated in this process). `plan`: the simulated
+    operator's (default: the demo's).
+    """
     spec = get_spec(robot)
-    if leader_port == "sim":
-        system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), feedback=feedback)
-        loop = system.loop
-        loop.clock = RateClock(1.0 / loop.dt, realtime=True)
-        try:
-            loop.clock.start()
-            return drive(loop, seconds or system.duration)
-        finally:
-            loop.stop()
     layout = TableLayout()
-    follower = SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
+    if follower != "sim":
+        if view not in ("auto", "none"):
+            raise InputError(f"--view {view} draws a follower simulated in this process; with "
+                             "--follower tcp://... leave --view out (the robot is on the robot "
+                             "PC)")
+        view = "none"
     with contextlib.ExitStack() as stack:
+        link = None
+        if follower != "sim":
+            rate = 1.0 / layout.timestep if leader_port == "sim" else rate_hz
+            link = LinkFollower(follower, spec, rate, connect_timeout_s=connect_timeout_s)
+            stack.callback(link.close)
+            link.connect()
+        if leader_port == "sim":
+            system = build_sim_teleop(spec, ScriptedPlan(plan or demo_plan()),
+                                      feedback=feedback, drive=link)
+            loop = system.loop
+            loop.clock = RateClock(1.0 / loop.dt, realtime=True)
+            live = open_view(view, loop, system.follower, person=False, host=view_host,
+                             port=view_port, status=Status(mode="acef teleop: the simulated "
+                                                           "operator on the simulated leader"))
+            if live is not None:
+                stack.callback(live.close)
+            stack.callback(loop.stop)  # first on the way out: the leader's torque off
+            loop.clock.start()
+            return drive(loop, seconds or system.duration, live and live.publish)
+        sim = None if link is not None else \
+            SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
         session = open_hardware_session(
-            stack, spec, follower, leader_port, imu_port, imu_kind, calibration, feedback,
-            trigger_id, trigger_calibration, accept_slow_usb,
+            stack, spec, link or sim, leader_port, imu_port, imu_kind, calibration, feedback,
+            trigger_id, trigger_calibration, accept_slow_usb, glove_port, hand_calibration,
+            start_q=None if link is None else link.q,
         )
-        return drive(session.arm(), seconds)
+        live = open_view(view, session.loop, sim, person=True, host=view_host,
+                         port=view_port, status=Status(mode=f"acef teleop: {spec.name} on the "
+                                                       "leader arm (haptics on)"))
+        if live is not None:
+            stack.callback(live.close)
+        return drive(session.arm(), seconds, live and live.publish)

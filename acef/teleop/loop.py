@@ -7,6 +7,10 @@ leader read → retarget (tip + IMU → EE target) → IK → follower command �
 Every value that crosses a stage boundary is checked once per tick: a NaN or an infinity
 (a sensor glitch, a bug) puts the leader in its safe state and stops the loop with a
 `NonFiniteError` that names the stage and the value; it never reaches a motor.
+
+With a `RemoteFollower` (the robot on another machine) the rendered force is scaled by its
+`cue_gain`, and while it is `lost` the leader is torque-off; it is re-armed when the robot
+follows again. The loop never waits for it: the follower's state is the newest that arrived.
 """
 
 from __future__ import annotations
@@ -28,7 +32,14 @@ from acef.leader.haptics import HapticRenderer
 from acef.retarget.orientation import OrientationMap
 from acef.retarget.workspace import Clutch
 from acef.teleop.clock import RateClock
-from acef.teleop.interfaces import Follower, GripperInput, Leader, OrientationSource
+from acef.teleop.interfaces import (
+    Follower,
+    GripperInput,
+    HandInput,
+    Leader,
+    OrientationSource,
+    RemoteFollower,
+)
 from acef.teleop.telemetry import StageTimes
 
 
@@ -52,6 +63,7 @@ class Tick:
     feedback: FeedbackState
     leader_torque: np.ndarray
     work_s: float
+    hand: np.ndarray | None = None  # the hand's joint targets (a dexterous hand only)
 
 
 class OpenGripper:
@@ -81,6 +93,7 @@ class TeleopLoop:
         gripper_input: GripperInput | None = None,
         simulated: Sequence[Simulated] = (),
         clock: RateClock | None = None,
+        hand_input: HandInput | None = None,
     ):
         self.leader = leader
         self.arm = arm
@@ -92,12 +105,16 @@ class TeleopLoop:
         self.spring = spring
         self.renderer = HapticRenderer(arm)
         self.gripper_input = gripper_input or OpenGripper()
+        self.hand_input = hand_input
         self.simulated = list(simulated)
         self.dt = follower.dt
         self.clock = clock or RateClock(1.0 / self.dt, realtime=False)
         self.times = StageTimes()
         self.derivatives = TargetDerivatives(ik.q, self.dt)
         self.sim_time = 0.0
+        self.remote = follower if isinstance(follower, RemoteFollower) else None
+        self.leader_off = False  # torque off because the remote follower is lost
+        self.leader_stops = 0
 
     @classmethod
     def anchored(
@@ -111,6 +128,7 @@ class TeleopLoop:
         feedback: FeedbackConfig | None = None,
         gripper_input: GripperInput | None = None,
         simulated: Sequence[Simulated] = (),
+        hand_input: HandInput | None = None,
     ) -> TeleopLoop:
         """The loop with the IMU's current reading as the robot's home orientation (the
         operator holds the calibration pose at start, so nothing jumps); the clutch's map is
@@ -124,7 +142,7 @@ class TeleopLoop:
         orientation.calibrate(imu.orientation())
         spring = VirtualSpring(feedback or FeedbackConfig(), workspace)
         return cls(leader, arm, imu, follower, ik, clutch, orientation, spring,
-                   gripper_input=gripper_input, simulated=simulated)
+                   gripper_input=gripper_input, simulated=simulated, hand_input=hand_input)
 
     def tick(self) -> Tick:
         t0 = time.perf_counter()
@@ -135,16 +153,21 @@ class TeleopLoop:
         ee_target = self.clutch.target(tip)
         quat_target = self.orientation.target(self.imu.orientation())
         gripper = self.gripper_input.closure()
-        if not (_finite(tip, tip_velocity, quat_target) and math.isfinite(gripper)):
+        hand = self.hand_input.targets() if self.hand_input is not None else None
+        if not (_finite(tip, tip_velocity, quat_target) and math.isfinite(gripper)
+                and (hand is None or _finite(hand))):
             self._stop_on_nonfinite("leader/retarget", {
                 "leader q": reading.q, "leader qd": reading.qd, "orientation": quat_target,
-                "gripper": np.array([gripper])})
+                "gripper": np.array([gripper]), "hand": np.zeros(0) if hand is None else hand})
         t2 = time.perf_counter()
         q_target = self.ik.step(ee_target, quat_target, self.dt)
         if not _finite(q_target):
             self._stop_on_nonfinite("ik", {"q_target": q_target})
         t3 = time.perf_counter()
-        self.follower.set_gripper(gripper)
+        if hand is None:
+            self.follower.set_gripper(gripper)
+        else:
+            self.follower.set_hand(hand)
         qd_target, qdd_target = self.derivatives.update(q_target)
         self.follower.step(q_target, qd_target, qdd_target)
         ee = self.follower.tcp_position()
@@ -154,12 +177,15 @@ class TeleopLoop:
                                                  "follower TCP velocity": ee_velocity})
         t4 = time.perf_counter()
         feedback = self.spring.update(ee_target, ee, ee_velocity, tip, tip_velocity, self.dt)
+        if self.remote is not None and (gain := self.remote.cue_gain()) < 1.0:
+            feedback.force *= gain
         t5 = time.perf_counter()
         tau = self.renderer.torque(reading.q, reading.qd, feedback.force, jacobian)
         if not _finite(feedback.force, tau):
             self._stop_on_nonfinite("feedback/render", {"feedback force": feedback.force,
                                                         "leader torque": tau})
-        self.leader.command_torque(tau)
+        if self.remote is None or not self._leader_off_while_lost():
+            self.leader.command_torque(tau)
         t6 = time.perf_counter()
         for part in self.simulated:
             part.advance(self.dt)
@@ -169,8 +195,20 @@ class TeleopLoop:
         self.sim_time += self.dt
         return Tick(
             self.sim_time, reading.q, tip, ee_target, quat_target, q_target, gripper, ee,
-            ee_velocity, feedback, tau, t7 - t0,
+            ee_velocity, feedback, tau, t7 - t0, hand,
         )
+
+    def _leader_off_while_lost(self) -> bool:
+        """Torque off when the remote follower is lost, re-armed when it follows again."""
+        lost = self.remote.lost()
+        if lost != self.leader_off:
+            if lost:
+                self.leader.safe_stop()
+                self.leader_stops += 1
+            else:
+                self.leader.rearm()
+            self.leader_off = lost
+        return lost
 
     def _stop_on_nonfinite(self, stage: str, values: dict[str, np.ndarray]) -> None:
         self.stop()
@@ -179,12 +217,17 @@ class TeleopLoop:
         raise NonFiniteError(stage, name, np.round(np.asarray(value, dtype=float), 6).tolist())
 
     def telemetry(self) -> dict:
-        """The loop's health: clock figures, stage timings, IK ticks without a solution."""
-        return {
+        """The loop's health: clock figures, stage timings, IK ticks without a solution, and
+        with a remote follower the link's figures and the leader's stops for it."""
+        out = {
             **self.clock.summary(),
             "ik_no_solution_ticks": self.ik.no_solution,
+            **(self.hand_input.telemetry() if self.hand_input is not None else {}),
             "stages": self.times.summary(),
         }
+        if self.remote is not None:
+            out["link"] = {**self.remote.telemetry(), "leader_stops": self.leader_stops}
+        return out
 
     def stop(self) -> None:
         """Safe state: leader torque off; the follower holds its last target."""
