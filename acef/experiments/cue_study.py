@@ -45,13 +45,15 @@ SWEEPS: dict[str, tuple[str, tuple[float, ...]]] = {
 }
 # Trade-off curves: what buys onset and what it costs. alpha x v_ref trades free motion in
 # fast sweeps for onset at brisk touches; the spring K (with D scaled alongside, at the
-# defaults' ratio) trades passivity and free motion for onset at slow touches.
+# defaults' ratio, and at twice it) trades free motion, and passivity unless D keeps up, for
+# onset at slow touches and weight discrimination.
 CURVES: dict[str, list[tuple[str, dict[str, float]]]] = {
     "alpha x v_ref": [(f"alpha = {a:g}, v_ref = {v:g}", {"alpha": a, "v_ref": v})
                       for a in (1e4, 1e5, 1e6) for v in (0.002, 0.005, 0.02, 0.08)],
-    "K, with D = K / 18.75": [(f"K = {k:g}, D = {k / 18.75:g}",
-                               {"stiffness": k, "damping": k / 18.75})
-                              for k in (75.0, 150.0, 300.0, 450.0, 600.0)],
+    **{f"K, with D = K / {ratio:g}": [(f"K = {k:g}, D = {k / ratio:g}",
+                                       {"stiffness": k, "damping": k / ratio})
+                                      for k in (75.0, 150.0, 300.0, 450.0, 600.0)]
+       for ratio in (18.75, 9.375)},
 }
 SETUP_FIELDS = ("scale", "follower_gain")
 
