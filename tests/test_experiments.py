@@ -113,3 +113,27 @@ def test_pareto_front_keeps_the_points_nothing_beats_on_both():
               {"label": "dominated", "onset_ms": 220.0, "free_rms_N": 0.5},
               {"label": "never felt", "onset_ms": None, "free_rms_N": 0.05}]
     assert pareto(points) == ["fast but loud", "slow and quiet", "never felt"]
+
+
+def test_study_markdown_marks_each_curves_pareto_front():
+    from acef.experiments.cue_study import COLUMNS, format_markdown, pareto
+
+    def point(label: str, onset: float | None, free: float) -> dict:
+        p = {key: 0.0 for key, _, _ in COLUMNS}
+        p.update(label=label, onset_ms=onset, free_rms_N=free, onset_by_speed_ms={},
+                 targets_met=1, targets=12)
+        return p
+
+    curves = {"stiff": [point("K = 600", 20.0, 0.6), point("K = 75", 500.0, 0.1),
+                        point("K = 300", 600.0, 0.3)],
+              "alpha": [point("alpha = 1e4", None, 0.05), point("alpha = 1e6", 100.0, 0.2)]}
+    study = {"robot": "panda", "defaults": {"alpha": 1e6}, "scale": 1.5, "follower_gain": 1.0,
+             "rows": [point("defaults", 100.0, 0.2)],
+             "curves": {name: {"points": pts, "pareto": pareto(pts)}
+                        for name, pts in curves.items()},
+             "estimator_ceiling": {"delta_ee": {"in_contact_r": 0.1, "pooled_r": 0.2}}}
+    text = format_markdown(study)
+    assert "Trade-off, stiff" in text and "Trade-off, alpha" in text
+    assert "| K = 600 * |" in text and "| K = 75 * |" in text and "| K = 300 |" in text
+    assert "| alpha = 1e4 * |" in text and "| alpha = 1e6 * |" in text
+    assert "| — |" in text  # an onset never felt prints as a dash, not 0 or nan
