@@ -181,8 +181,15 @@ def test_every_command_a_message_suggests_parses_with_the_real_parser(tmp_path) 
     with pytest.raises(CalibrationError) as err:
         other.check_spec(LeaderArm().spec)
     texts.append(str(err.value))
+    from acef.devices.replica_hw import open_replica
+    from acef.robots import get_spec
+
+    with pytest.raises(CalibrationError) as err:  # a joint-copy leader's missing calibration
+        open_replica("/dev/ttyUSB0", get_spec("panda"), calibration_path=tmp_path / "no.json")
+    texts.append(str(err.value))
     commands = [c for t in texts for c in _suggested_commands(t)]
-    assert len(commands) >= 6, commands
+    assert len(commands) >= 7, commands
+    assert any("--leader-type joint-copy --robot panda" in c for c in commands)
     parser = build_parser()
     for command in commands:
         parser.parse_args(shlex.split(command)[1:])  # SystemExit(2) on an unknown flag
@@ -307,7 +314,8 @@ def test_every_command_builder_output_parses_with_the_real_parser() -> None:
     from acef.devices.imu import READERS
 
     sample = {"port": ["/dev/ttyUSB0", "/dev/serial/by-id/usb-FTDI x"],
-              "leader": ["/dev/ttyUSB0"], "imu": ["/dev/ttyACM0"], "imu_kind": sorted(READERS)}
+              "leader": ["/dev/ttyUSB0"], "imu": ["/dev/ttyACM0"], "imu_kind": sorted(READERS),
+              "robot": ["panda", "xarm6"]}
     parser = build_parser()
     functions = [f for _, f in inspect.getmembers(builders, inspect.isfunction)
                  if f.__module__ == builders.__name__]

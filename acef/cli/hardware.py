@@ -16,12 +16,21 @@ def register(verbs: argparse._SubParsersAction) -> None:
                            help="serial port of the leader; glove: its UDP port on 127.0.0.1")
     calibrate.add_argument("--baud", type=int, default=DEFAULT_BAUD)
     calibrate.add_argument("--out", help="calibration file (default: ~/.config/acef/…)")
+    calibrate.add_argument("--leader-type", choices=["acef", "joint-copy"], default="acef",
+                           help="joint-copy: a replica of --robot, one motor per joint (IDs "
+                                "1..n), calibrated in the robot's home pose")
+    calibrate.add_argument("--robot", default="panda",
+                           help="joint-copy: the robot the leader replicates")
     calibrate.set_defaults(run=_calibrate)
 
     doctor = verbs.add_parser("doctor", help="what is connected, rates, latency, rendering")
     doctor.add_argument("--leader", help="serial port of the leader")
     doctor.add_argument("--imu", help="serial port of the IMU")
     add_imu_kind(doctor)
+    doctor.add_argument("--robot-ip", help="an xArm controller's address: reachable, "
+                        "firmware, mode, state, errors")
+    doctor.add_argument("--robot-port", type=int,
+                        help="its command port, if not 502 (an emulator)")
     add_json(doctor)
     doctor.set_defaults(run=_doctor)
 
@@ -32,10 +41,32 @@ def _calibrate(args: argparse.Namespace) -> int:
     from acef.devices.calibration import calibrate_leader
     from acef.devices.dynamixel import DynamixelBus
 
+    if args.leader_type == "joint-copy":
+        return _calibrate_replica(args)
     # a one-off guided routine, not a real-time loop: a slow USB adapter only slows it down
     with DynamixelBus(args.port, (1, 2, 3), baud=args.baud, latency_policy="warn") as bus:
         calibration = calibrate_leader(bus, prompt=input, out=args.out)
     print(f"saved the calibration of motors {list(calibration.ids)}")
+    return 0
+
+
+def _calibrate_replica(args: argparse.Namespace) -> int:
+    from acef.devices.calibration import calibrate_leader
+    from acef.devices.dynamixel import DynamixelBus
+    from acef.devices.replica_hw import replica_calibration_path
+    from acef.leader.replica import ReplicaChain
+    from acef.robots.registry import get_spec
+
+    spec = get_spec(args.robot)
+    motions = [f"the way joint {j + 1} of the {spec.name} turns positive"
+               for j in range(spec.dof)]
+    with DynamixelBus(args.port, tuple(range(1, spec.dof + 1)), baud=args.baud,
+                      latency_policy="warn") as bus:
+        calibration = calibrate_leader(
+            bus, prompt=input, out=args.out or replica_calibration_path(spec.name),
+            spec=ReplicaChain.of(spec), pose=spec.home, motions=motions,
+            pose_description=f"the {spec.name}'s home pose, {spec.home.round(2).tolist()} rad")
+    print(f"saved the calibration of the {spec.name} replica, motors {list(calibration.ids)}")
     return 0
 
 
@@ -56,6 +87,7 @@ def _calibrate_glove(args: argparse.Namespace) -> int:
 def _doctor(args: argparse.Namespace) -> int:
     from acef.devices.doctor import exit_code, format_report, report_json, run_doctor
 
-    checks = run_doctor(args.leader, args.imu, args.imu_kind)
+    checks = run_doctor(args.leader, args.imu, args.imu_kind, robot_ip=args.robot_ip,
+                        robot_port=args.robot_port)
     print(report_json(checks) if args.json else format_report(checks))
     return exit_code(checks)

@@ -13,10 +13,21 @@ import sys
 import warnings
 from collections.abc import Callable, Sequence
 
-from acef.cli import bench, data, demo, experiment, hardware, learn, link, robots, teleop
+from acef.cli import (
+    bench,
+    data,
+    demo,
+    emulate,
+    experiment,
+    hardware,
+    learn,
+    link,
+    robots,
+    teleop,
+)
 from acef.errors import AcefError
 
-VERB_GROUPS = (robots, demo, data, learn, teleop, link, hardware, experiment, bench)
+VERB_GROUPS = (robots, demo, data, learn, teleop, link, hardware, emulate, experiment, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:
