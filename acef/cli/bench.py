@@ -33,6 +33,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
     add_hand(bench)
     bench.add_argument("--rounds", type=int, default=1,
                        help="view: how many times each condition runs (interleaved)")
+    bench.add_argument("--study", action="store_true",
+                       help="feedback: the parameter study (minutes) instead of one evaluation")
     add_json(bench)
     bench.set_defaults(run=lambda args: BENCHES[args.what][1](args))
 
@@ -80,6 +82,17 @@ def _tick(args: argparse.Namespace) -> int:
     return 0
 
 
+def _link(args: argparse.Namespace) -> int:
+    from acef.sim.link_bench import format_link_bench, run_link_bench
+
+    result = run_link_bench(args.robot or "panda", seconds=args.seconds)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_link_bench(result))
+    return 0
+
+
 def _learn(args: argparse.Namespace) -> int:
     from acef.cli.learn import learn_package
 
@@ -108,6 +121,29 @@ def _view(args: argparse.Namespace) -> int:
 
     rows = bench_view(args.seconds, args.robot or "panda", args.rounds)
     print_json(rows) if args.json else print(format_rows(rows))
+def _feedback(args: argparse.Namespace) -> int:
+    from acef.experiments import cue_study
+    from acef.sim.cue import CueSetup, format_cue, format_targets
+
+    setup = CueSetup(args.robot or "panda")
+    if args.study:
+        study = cue_study.run_study(setup.robot, setup)
+        print_json(study) if args.json else print(cue_study.format_markdown(study))
+        return 0
+    result = cue_study.evaluate(setup, ceiling=True, demo_seconds=args.seconds)
+    if args.json:
+        print_json(result)
+        return 0
+    print(f"force cue on {setup.robot}: " + ", ".join(
+        f"{k}={v}" for k, v in result["setup"]["feedback"].items()))
+    for name in ("demo", "press_hold_release"):
+        report = result[name]
+        print(f"{name}:")
+        print("\n".join(format_cue(report, result["payloads"] if name == "demo" else None)))
+        print(f"  passivity observer: min energy {report['passivity']['min_energy_J']:.2g} J")
+        print(format_targets(result["targets"][name]))
+    stage = result["demo"]["stages"]["feedback"]
+    print(f"feedback stage: median {stage['median_us']:.1f} µs, p99 {stage['p99_us']:.1f} µs")
     return 0
 
 
@@ -118,4 +154,8 @@ BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "learn": ("ACT training throughput and time to the target Lift success from pixels",
               _learn),
     "view": ("missed deadlines without and with the live view (and a browser)", _view),
+    "feedback": ("the force cue on the demo, press-hold-release and payloads (--study: "
+                 "the parameter study)", _feedback),
+    "link": ("the leader-robot link on loopback: round trip, rate, cue onset vs in-process",
+             _link),
 }

@@ -1,14 +1,19 @@
-"""`acef teleop` with the simulated follower: on the real leader, or on the simulated operator.
+"""`acef teleop`: on the real leader, or on the simulated operator; the follower in-process
+or on a robot server.
 
 `--leader PORT` opens the Dynamixel leader through its calibration (`open_hardware_session`:
 every device checked, the motors armed last); `--leader sim` puts the simulated operator on
 the simulated leader and runs the demo's plan in real time. The follower is the simulated
-robot, stepping `substeps_for(rate)` physics steps per tick, or with `backend` a real robot
-in this process (`acef.followers`: `xarm` at `robot_ip`). A real robot must stand at its home
-for the simulated operator (the first target is there); the real leader's workspace is anchored
-where the robot stands. On a real robot the simulated operator follows `touch_plan` (onto the
-table slowly) and holds still while it feels more than `REAL_PAUSE_N`: a position-servoed arm
-pushes as hard as its motors allow, and would stop on a collision error otherwise.
+robot in this process, stepping `substeps_for(rate)` physics steps per tick, or with
+`follower="tcp://HOST:PORT"` the robot of an `acef robot-server` (`acef.link.LinkFollower`):
+the IK stays here, next to the leader, and sends joint targets; or with `backend` a real robot
+in this process (`acef.followers`: `xarm`, `ur`, `panda` at `robot_ip`).
+
+A real robot (in this process or behind a robot server: its table height is not known) must
+stand at its home for the simulated operator (the first target is there); the real leader's
+workspace is anchored where the robot stands. On a real robot the simulated operator follows
+`touch_plan` (onto the table slowly) and holds still while it feels more than `REAL_PAUSE_N`:
+a position-servoed arm pushes as hard as its motors allow, and would stop on a collision error.
 """
 
 from __future__ import annotations
@@ -20,15 +25,15 @@ import numpy as np
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.followers import open_follower
+from acef.link.client import CONNECT_TIMEOUT_S, LinkFollower
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
 from acef.robots.spec import RobotSpec
-from acef.sim.builder import RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
 from acef.sim.demo import demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower
-from acef.teleop.loop import TeleopLoop
 from acef.teleop.session import SessionResult, drive, open_hardware_session
 from acef.view import Status, open_view
 from acef.view.web import LOOPBACK
@@ -38,16 +43,12 @@ REAL_PAUSE_N = 0.5  # felt force (N) at which the simulated operator holds still
 
 
 def sim_operator_on(follower: Follower, spec: RobotSpec,
-                    feedback: FeedbackConfig | None = None) -> tuple[SimTeleop, TeleopLoop]:
+                    feedback: FeedbackConfig | None = None) -> SimTeleop:
     """The simulated operator on the simulated leader, driving `follower` (a real robot) on
     `touch_plan`, holding still while it feels more than `REAL_PAUSE_N`. The simulated
     follower of the returned system only lends the operator its scene to plan in."""
-    system = build_sim_teleop(spec, ScriptedPlan(touch_plan, pause_threshold=REAL_PAUSE_N),
-                              feedback=feedback)
-    sim = system.loop
-    loop = TeleopLoop.anchored(sim.leader, sim.arm, sim.imu, follower, sim.ik, sim.clutch,
-                               system.feedback, gripper_input=system.rig, simulated=[system.rig])
-    return system, loop
+    return build_sim_teleop(spec, ScriptedPlan(touch_plan, pause_threshold=REAL_PAUSE_N),
+                            feedback=feedback, drive=follower)
 
 
 def touch_plan(home: np.ndarray, table: float) -> RobotWaypoints:
@@ -76,46 +77,67 @@ def run_teleop(
     view: str = "auto",
     view_host: str = LOOPBACK,
     view_port: int = 0,
+    follower: str = "sim",
+    plan: Plan | None = None,
+    connect_timeout_s: float = CONNECT_TIMEOUT_S,
     backend: str = "sim",
     robot_ip: str | None = None,
     robot_port: int | None = None,
 ) -> SessionResult:
     """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware).
-    `view` (`acef.view.VIEWS`): the live view; "auto" opens one for a person on the leader."""
+
+    `view` (`acef.view.VIEWS`): the live view; "auto" opens one for a person on the leader.
+    `follower`: "sim" (in this process) or a robot server's tcp://HOST:PORT (no live view
+    here: the view draws a follower simulated in this process). `plan`: the simulated
+    operator's (default: the demo's; `touch_plan` on a real robot). `backend`: a real robot
+    in this process (`acef.followers.BACKENDS`) at `robot_ip` (command port `robot_port`).
+    """
     spec = get_spec(robot)
-    if backend != "sim" and view not in ("auto", "none"):
-        raise InputError(f"--view {view} draws the simulated follower, not a real robot; "
-                         "run --backend with --view none")
+    layout = TableLayout()
+    if follower != "sim" and backend != "sim":
+        raise InputError("--backend drives a robot from this process, --follower one on a robot "
+                         "server: give one (on the robot PC: acef robot-server --backend "
+                         f"{backend} --ip IP)")
+    if follower != "sim" or backend != "sim":
+        if view not in ("auto", "none"):
+            raise InputError(f"--view {view} draws a follower simulated in this process; with "
+                             "--follower tcp://... or --backend leave --view out (the view "
+                             "cannot draw the robot)")
+        view = "none"
     with contextlib.ExitStack() as stack:
-        real = None
-        if backend != "sim":
-            real = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate_hz)
-            stack.callback(real.close)
-            view = "none"
+        link = None
+        rate = 1.0 / layout.timestep if leader_port == "sim" else rate_hz
+        if follower != "sim":
+            link = LinkFollower(follower, spec, rate, connect_timeout_s=connect_timeout_s)
+            stack.callback(link.close)
+            link.connect()
+        elif backend != "sim":
+            link = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate)
+            stack.callback(link.close)
         if leader_port == "sim":
-            if real is None:
-                system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), feedback=feedback)
-                loop = system.loop
+            if plan is None and link is not None and link.table_top_in_base is None:
+                system = sim_operator_on(link, spec, feedback)  # a real robot
             else:
-                system, loop = sim_operator_on(real, spec, feedback)
+                system = build_sim_teleop(spec, ScriptedPlan(plan or demo_plan()),
+                                          feedback=feedback, drive=link)
+            loop = system.loop
             loop.clock = RateClock(1.0 / loop.dt, realtime=True)
-            stack.callback(loop.stop)
             live = open_view(view, loop, system.follower, person=False, host=view_host,
                              port=view_port, status=Status(mode="acef teleop: the simulated "
                                                            "operator on the simulated leader"))
             if live is not None:
                 stack.callback(live.close)
+            stack.callback(loop.stop)  # first on the way out: the leader's torque off
             loop.clock.start()
             return drive(loop, seconds or system.duration, live and live.publish)
-        layout = TableLayout()
-        follower = real or SimFollower(spec, layout, substeps=substeps_for(rate_hz,
-                                                                         layout.timestep))
+        sim = None if link is not None else \
+            SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
         session = open_hardware_session(
-            stack, spec, follower, leader_port, imu_port, imu_kind, calibration, feedback,
+            stack, spec, link or sim, leader_port, imu_port, imu_kind, calibration, feedback,
             trigger_id, trigger_calibration, accept_slow_usb, glove_port, hand_calibration,
-            start_q=None if real is None else real.q,
+            start_q=None if link is None else link.q,
         )
-        live = open_view(view, session.loop, follower, person=True, host=view_host,
+        live = open_view(view, session.loop, sim, person=True, host=view_host,
                          port=view_port, status=Status(mode=f"acef teleop: {spec.name} on the "
                                                        "leader arm (haptics on)"))
         if live is not None:
