@@ -83,7 +83,8 @@ def test_the_setpoint_carries_the_inertial_feedforward(robot):
     """PD + inverse dynamics robot-side: q_d = guard command + K⁻¹·M(q)·q̈* once the ramp is
     over (libfranka adds gravity; panda-py's JointPosition adds Coriolis)."""
     follower = PandaFollower(SPEC, robot, franka.controllers, TICK,
-                             limits=MotionLimits(ramp_s=0.0, smoothing_s=0.0))
+                             limits=MotionLimits(ramp_s=0.0, smoothing_s=0.0),
+                             qdd_filter_s=0.0)
     q = robot.q
     qdd = np.array([2.0, -1.0, 0.5, 1.0, 0.0, -2.0, 1.0])
     follower.step(q, np.zeros(7), None)
@@ -138,3 +139,22 @@ def test_a_joint_velocity_violation_is_caught_on_the_next_step(robot):
     time.sleep(0.5)  # asynchronous: nothing surfaces until asked
     with pytest.raises(ControllerFault, match="joint_velocity_violation|joint_reflex"):
         follower.step(robot.q, np.zeros(7))
+
+
+def test_the_operators_noisy_stream_trips_no_reflex_past_the_ramp(robot):
+    """The loop's q̈* is a second difference of IK solutions under IMU noise: its feed-forward,
+    unfiltered and unbounded, tripped the joint reflex as the ramp ended."""
+    from acef.sim.session import sim_operator_on
+    from acef.teleop.clock import RateClock
+
+    follower = PandaFollower(SPEC, robot, franka.controllers, TICK)
+    loop = sim_operator_on(follower, SPEC).loop
+    loop.clock = RateClock(1 / TICK, realtime=True)
+    loop.clock.start()
+    try:
+        for _ in range(round(2.0 / TICK)):
+            loop.tick()
+    finally:
+        loop.stop()
+        follower.close()
+    assert follower.guard.elapsed > 1.5 and not robot.errors

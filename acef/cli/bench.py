@@ -147,6 +147,21 @@ def _feedback(args: argparse.Namespace) -> int:
     return 0
 
 
+def _real_cue(args: argparse.Namespace) -> int:
+    from acef.sim.real_cue import SOURCES, format_row, measure
+
+    robots = [args.robot] if args.robot else ["xarm7", "ur5e", "panda"]
+    rows = []
+    for robot in robots:
+        for source in SOURCES.get(robot, ("?",)):
+            rows.append(measure(robot, source))
+            if not args.json:
+                print(format_row(rows[-1]), flush=True)
+    if args.json:
+        print_json(rows)
+    return 0
+
+
 BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "ik": ("augmented IK vs plain mink", _ik),
     "bus": ("Dynamixel loop rate through the emulator", _bus),
@@ -154,6 +169,8 @@ BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
     "learn": ("ACT training throughput and time to the target Lift success from pixels",
               _learn),
     "view": ("missed deadlines without and with the live view (and a browser)", _view),
+    "real-cue": ("the force cue through a real robot's adapter on its emulator vs the "
+                 "physics (touch plan, real time; --robot xarm7|ur5e|panda)", _real_cue),
     "feedback": ("the force cue on the demo, press-hold-release and payloads (--study: "
                  "the parameter study)", _feedback),
     "link": ("the leader-robot link on loopback: round trip, rate, cue onset vs in-process",

@@ -54,6 +54,11 @@ FIXES = {
 }
 
 
+TORQUE_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])  # N·m, Franka's datasheet
+FEEDFORWARD_SHARE = 0.25  # of a joint's torque limit the inertial feed-forward may take
+QDD_FILTER_S = 0.02
+
+
 def error_words(message: str) -> str:
     """libfranka's error message (its error names in snake_case) with acef's fix for each."""
     names = list(dict.fromkeys(re.findall(r"\b[a-z]+(?:_[a-z]+)+\b", message)))
@@ -66,7 +71,8 @@ class PandaFollower:
     opens a robot; tests pass `acef.sim.emulators.franka.PandaStandIn`."""
 
     def __init__(self, spec: RobotSpec, panda: Any, controllers: Any, dt: float, *,
-                 limits: MotionLimits | None = None, filter_coeff: float = 1.0):
+                 limits: MotionLimits | None = None, filter_coeff: float = 1.0,
+                 qdd_filter_s: float = QDD_FILTER_S):
         if spec.dof != 7:
             raise DeviceError(f"a Panda has 7 joints; {spec.name} has {spec.dof}")
         self.spec = spec
@@ -83,6 +89,8 @@ class PandaFollower:
         self.controller = controllers.JointPosition(self.kp, self.kd, filter_coeff)
         self._started = False
         self._sent_at: float | None = None
+        self.qdd_filter_s = qdd_filter_s
+        self._qdd = np.zeros(7)
         self._closed = False
         atexit.register(self.close)
 
@@ -111,9 +119,14 @@ class PandaFollower:
         except RuntimeError as exc:
             raise ControllerFault(error_words(str(exc))) from None
 
-    def _inertial_offset(self, state: Any, qdd: np.ndarray) -> np.ndarray:
+    def _inertial_offset(self, state: Any, qdd: np.ndarray, dt: float) -> np.ndarray:
+        """K⁻¹·M(q)·q̈*, q̈* low-passed over `qdd_filter_s` and the torque bounded by
+        `FEEDFORWARD_SHARE` of the joint's limit: q̈* is the IK's second difference, and its
+        noise (the IMU's, at 1 kHz) times the mass matrix tripped the joint reflex."""
+        self._qdd += (dt / (dt + self.qdd_filter_s)) * (qdd - self._qdd)
         mass = np.asarray(self.panda.get_model().mass(state)).reshape(7, 7, order="F")
-        return (mass @ qdd) / self.kp
+        bound = FEEDFORWARD_SHARE * TORQUE_LIMITS
+        return np.clip(mass @ self._qdd, -bound, bound) / self.kp
 
     # ---------------------------------------------------------------- Follower
     def step(self, q_target: np.ndarray, qd_target: np.ndarray,
@@ -135,7 +148,8 @@ class PandaFollower:
         velocity = np.clip(self.guard.velocity, -self.guard.limits.max_speed,
                            self.guard.limits.max_speed)
         if qdd_target is not None and self.guard.elapsed > self.guard.limits.ramp_s:
-            setpoint = setpoint + self._inertial_offset(state, np.asarray(qdd_target))
+            setpoint = setpoint + self._inertial_offset(state, np.asarray(qdd_target),
+                                                        elapsed or self.dt)
         if not (np.all(np.isfinite(setpoint)) and np.all(np.isfinite(velocity))):
             raise NonFiniteTarget("a non-finite setpoint was computed and not sent")
         self.controller.set_control(setpoint, velocity)

@@ -1,0 +1,90 @@
+"""The issue's end to end: `acef robot-server --backend xarm` (its own process) drives the
+emulated xArm through the real SDK, and the leader side (`LinkFollower`, the simulated operator
+on the simulated leader) runs the closed loop over ZeroMQ on 127.0.0.1. At first contact the
+operator feels the cue built from the arm's joint torques, carried over the link; however the
+server ends (SIGTERM, or the collision error of an arm held pressing on the table: one line,
+exit 2), the arm is stopped."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from acef.link.client import LinkFollower
+from acef.robots.registry import get_spec
+from acef.sim.emulators.process import EmulatorProcess, loopback_host
+from acef.sim.session import sim_operator_on
+from acef.teleop.clock import RateClock
+
+SPEC = get_spec("xarm7")
+RATE_HZ = 1000.0  # the simulated leader's physics rate, as `acef teleop --follower` runs it
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operator():
+    host = loopback_host(30003)
+    bind = f"tcp://127.0.0.1:{_free_port()}"
+    with EmulatorProcess("acef.sim.emulators.xarm:XArmEmulator", spec="xarm7",
+                         host=host) as emu:
+        server = subprocess.Popen(
+            [sys.executable, "-m", "acef.cli", "robot-server", "--robot", "xarm7", "--backend",
+             "xarm", "--ip", host, "--port", str(emu.address["control_port"]), "--bind", bind,
+             "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            link = LinkFollower(bind, SPEC, RATE_HZ, connect_timeout_s=60.0).connect()
+            try:
+                assert link.table_top_in_base is None  # a real robot: the touch plan
+                system = sim_operator_on(link, SPEC)
+                loop = system.loop
+                loop.clock = RateClock(RATE_HZ, realtime=True)
+                emu.call("record")
+                loop.clock.start()
+                felt, touched = [], None
+                for i in range(round(30.0 * RATE_HZ)):
+                    loop.tick()
+                    now = time.perf_counter()
+                    felt.append((now, np.linalg.norm(system.operator.hand.felt_force)))
+                    if touched is None and i % 50 == 0 and np.linalg.norm(
+                            emu.call("status")["contact_force"]) > 5.0:
+                        touched = now
+                    if touched is not None and now - touched > 0.5:
+                        break
+                loop.stop()
+            finally:
+                link.close()
+            commanded = emu.call("status")["servo_commands"]
+            server.send_signal(signal.SIGTERM)
+            out, err = server.communicate(timeout=60)
+        finally:
+            if server.poll() is None:
+                server.kill()
+        status, truth = emu.call("status"), emu.call("recorded")
+    felt = np.array(felt)
+    contact = truth[np.linalg.norm(truth[:, 1:4], axis=1) > 5.0]
+    assert contact.size, "the arm never touched the table"
+    first = contact[0, 0]
+    approach = felt[(felt[:, 0] > first - 1.2) & (felt[:, 0] < first - 0.2), 1]
+    after = felt[(felt[:, 0] > first) & (felt[:, 0] < first + 0.5), 1]
+    assert approach.size > 100 and after.size > 10
+    assert after.max() > 0.5  # contact: the hand is pushed back, through the link
+    assert np.percentile(approach, 95) < 0.5 * after.max()  # just before: it is not
+    assert commanded > 500 and status["state"] == 4  # streamed, then stopped
+    assert "Traceback" not in err, err
+    if server.returncode == 2:  # the arm, held on the table, tripped its collision error
+        assert "acef: error: controller error C31" in err, err  # one line, in words
+    else:
+        assert server.returncode == 0, err
+        summary = json.loads(out)
+        assert summary["backend"] == "xarm" and summary["sessions"] == 1
+        assert summary["robot_commands"]["fault"] is None
