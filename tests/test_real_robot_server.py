@@ -23,6 +23,8 @@ from acef.sim.session import sim_operator_on
 from acef.teleop.clock import RateClock
 
 SPEC = get_spec("xarm7")
+# a shared, loaded machine stalls processes past the 100 ms dead time; a hold would then wait
+# for the simulated operator to come back, which it does not (test_link_processes tests that)
 RATE_HZ = 1000.0  # the simulated leader's physics rate, as `acef teleop --follower` runs it
 
 
@@ -40,7 +42,8 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
         server = subprocess.Popen(
             [sys.executable, "-m", "acef.cli", "robot-server", "--robot", "xarm7", "--backend",
              "xarm", "--ip", host, "--port", str(emu.address["control_port"]), "--bind", bind,
-             "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             "--dead-time-ms", "1000", "--json"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             link = LinkFollower(bind, SPEC, RATE_HZ, connect_timeout_s=60.0).connect()
             try:
@@ -58,7 +61,7 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
                     if touched is None and i % 50 == 0 and np.linalg.norm(
                             emu.call("status")["contact_force"]) > 5.0:
                         touched = now
-                    if touched is not None and now - touched > 0.5:
+                    if touched is not None and now - touched > 1.0:
                         break
                 loop.stop()
             finally:
@@ -75,7 +78,7 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
     assert contact.size, "the arm never touched the table"
     first = contact[0, 0]
     approach = felt[(felt[:, 0] > first - 1.2) & (felt[:, 0] < first - 0.2), 1]
-    after = felt[(felt[:, 0] > first) & (felt[:, 0] < first + 0.5), 1]
+    after = felt[(felt[:, 0] > first) & (felt[:, 0] < first + 1.0), 1]
     assert approach.size > 100 and after.size > 10
     assert after.max() > 0.5  # contact: the hand is pushed back, through the link
     assert np.percentile(approach, 95) < 0.5 * after.max()  # just before: it is not

@@ -26,6 +26,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import logging
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -111,12 +112,23 @@ def sdk_control_port(port: int | None) -> Iterator[None]:
             XCONF.SocketConf.TCP_CONTROL_PORT = saved
 
 
+def _sdk_logs_to_stderr() -> None:
+    """The SDK prints and logs to stdout; stdout is acef's (`--json`): send them to stderr."""
+    with contextlib.redirect_stdout(sys.stderr):
+        from xarm.core.utils import log
+    for handler in (log.Logger.stream_handler, log.stream_handler):
+        if handler.stream is sys.stdout:
+            handler.setStream(sys.stderr)
+
+
 def open_api(ip: str, port: int | None = None) -> Any:
     """A connected `XArmAPI` (radians, the real-time report, TCP only), or a DeviceError."""
-    from xarm.wrapper import XArmAPI
+    _sdk_logs_to_stderr()
+    with contextlib.redirect_stdout(sys.stderr):
+        from xarm.wrapper import XArmAPI
 
     where = f"{ip}:{port}" if port is not None else ip
-    with sdk_control_port(port):
+    with sdk_control_port(port), contextlib.redirect_stdout(sys.stderr):
         try:
             api = XArmAPI(ip, is_radian=True, report_type="real", forbid_uds=True,
                           baud_checkset=False)

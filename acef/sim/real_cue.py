@@ -35,6 +35,7 @@ from acef.teleop.clock import RateClock
 
 RATE_HZ = 500.0
 MAX_SECONDS = 40.0  # the plan with its pauses; a run never goes on longer
+STALE_S = 0.5  # a shared, loaded host stalls the SDK's report thread past the 0.1 s default
 TRACKING_ONLY = CueConfig(deadband=1e9)  # no contact estimate: the reported TCP is the FK's
 SOURCES = {"xarm6": ("torques", "tracking"), "xarm7": ("torques", "tracking"),
            "ur5e": ("tcp_force", "tracking"), "panda": ("tracking",)}
@@ -53,7 +54,8 @@ def emulated_follower(robot: str, cue: CueConfig | None, dt: float) -> Iterator[
             emu = stack.enter_context(EmulatorProcess(
                 "acef.sim.emulators.xarm:XArmEmulator", spec=robot, host=loopback_host(30003)))
             follower = XArmFollower.connect(spec, emu.address["host"],
-                                            emu.address["control_port"], dt=dt, cue=cue)
+                                            emu.address["control_port"], dt=dt, cue=cue,
+                                            stale_s=STALE_S)
             truth = _Remote(emu)
         elif robot == "ur5e":
             import rtde_receive
