@@ -71,13 +71,15 @@ def test_ablation_runs_both_conditions_beside_the_paper(one_trial):
             assert 0.0 <= row["hf_energy_ratio"]["mean"] <= 1.0
             assert -1.0 <= row["feedback_correlation"]["mean"] <= 1.0
             assert row["hf_energy_ratio"]["sd"] is None  # one trial
-    assert result["conditions"]["paper"]["feedback"]["speed_hold_s"] == 0.0
-    assert result["conditions"]["before"]["feedback"]["speed_hold_s"] > 0.0
+    assert result["formulas"]["paper"]["feedback"]["speed_hold_s"] == 0.0
+    assert result["formulas"]["before"]["feedback"]["speed_hold_s"] > 0.0
     text = format_markdown(result)
     assert "[0.758]" in text and "Parameters:" in text and "± 0" not in text
     assert "instantaneous follower speed" in text and "before the cue study" in text
     assert text.count("inconclusive (one trial") == 4 * len(CONDITIONS)
     json.dumps(result, allow_nan=False)  # null, never NaN
+    assert len(result["comparisons"]) == 3 * 4  # the paper's best vs each other term
+    assert {c["verdict"] for c in result["comparisons"]} == {"inconclusive"}  # N = 1
 
 
 def test_ablation_reports_each_metrics_ranking_under_its_parameters(one_trial):

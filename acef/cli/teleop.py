@@ -16,6 +16,8 @@ from acef.cli.options import (
     print_json,
 )
 
+LEADER_TYPES = {"acef": "acef", "joint-copy": "joint_copy"}  # CLI name → library device
+
 
 def register(verbs: argparse._SubParsersAction) -> None:
     from acef.followers import BACKENDS
@@ -30,6 +32,10 @@ def register(verbs: argparse._SubParsersAction) -> None:
     teleop.add_argument("--port", type=int,
                         help="the controller's command port, if not the vendor's (an emulator)")
     teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
+    teleop.add_argument("--leader-type", choices=list(LEADER_TYPES), default="acef",
+                        help="acef: the 3-DoF leader with IK and the force cue; joint-copy: a "
+                             "GELLO-style replica of the robot, one Dynamixel per joint, read "
+                             "only (no IMU, no cue)")
     teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
     teleop.add_argument("--follower", default="sim",
                         help="the robot: sim (simulated, in this process) or tcp://HOST:PORT "
@@ -49,7 +55,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
     teleop.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
     teleop.add_argument("--rate", type=float, default=HARDWARE_RATE_HZ,
                         help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
-    add_feedback(teleop)
+    add_feedback(teleop, default=None)  # on with ACE-F; a joint-copy leader has no cue
     add_slow_usb(teleop)
     add_input(teleop)
     add_view(teleop)
@@ -70,6 +76,9 @@ def _teleop(args: argparse.Namespace) -> int:
 
     if args.leader == "sim" and args.trigger_id is not None:
         raise InputError("--trigger-id needs a real leader (--leader PORT)")
+    leader_type = LEADER_TYPES[args.leader_type]
+    if args.feedback is None:
+        args.feedback = "on" if leader_type == "acef" else "off"
     if args.leader == "sim" and args.glove is not None:
         raise InputError("--glove needs a real leader (--leader PORT); for the simulated glove "
                          "profile run `acef demo --robot panda-inspire --hand glove`")
@@ -82,6 +91,8 @@ def _teleop(args: argparse.Namespace) -> int:
     if args.input != "leader" and args.backend != "sim":
         raise InputError(f"--backend {args.backend} needs the leader (--input leader): the "
                          "keyboard and the SpaceMouse drive the simulated robot in this process")
+    if args.input != "leader" and leader_type != "acef":
+        raise InputError("--leader-type joint-copy is a leader; leave out --input")
     view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
         if args.input != "leader":
@@ -95,7 +106,8 @@ def _teleop(args: argparse.Namespace) -> int:
                 trigger_calibration=args.trigger_calibration,
                 accept_slow_usb=args.accept_slow_usb, glove_port=args.glove,
                 hand_calibration=args.hand_calibration, follower=args.follower,
-                backend=args.backend, robot_ip=args.ip, robot_port=args.port, **view,
+                backend=args.backend, robot_ip=args.ip, robot_port=args.port,
+                leader_type=leader_type, **view,
             )
     except (DeviceError, SafetyStop) as exc:
         print(f"acef teleop: {exc}\nleader torque is off; the follower holds.", file=sys.stderr)

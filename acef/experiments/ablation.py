@@ -16,14 +16,17 @@ them. With one trial the spread is unknown: null in JSON, never ± 0.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from acef.experiments import DEFAULT_TRIALS
 from acef.experiments.cue_study import PREVIOUS
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.cue import CueParams, cue_report
+from acef.metrics.intervals import mean_interval, paired_difference, verdict
 from acef.metrics.stability import (
     high_frequency_energy_ratio,
     leader_only_jerk_anomaly,
@@ -175,7 +178,11 @@ def config_for(condition: str, term: str) -> FeedbackConfig:
     return FeedbackConfig(velocity_term=term, **CONDITIONS[condition][1])
 
 
-def run_ablation(robot: str = "panda", trials: int = 3, seed: int = 0) -> dict:
+def run_ablation(robot: str = "panda", trials: int = DEFAULT_TRIALS, seed: int = 0) -> dict:
+    """Every trial under each formula and term, plus its feedback-free reference. The
+    `conditions`, `table` and `comparisons` keys (the paper's formula; one column per term)
+    are what `acef experiment report` reads, as for the task experiments."""
+    start = time.perf_counter()
     drawn = draw_trials(trials, seed)
     rows: dict[str, dict[str, list[dict]]] = {c: {t: [] for t in TERMS} for c in CONDITIONS}
     for trial in drawn:
@@ -191,22 +198,55 @@ def run_ablation(robot: str = "panda", trials: int = 3, seed: int = 0) -> dict:
         for c, by_term in rows.items()
     }
     first = rows["paper"][TERMS[0]][0]
+    paper = rows["paper"]
     return {
+        "experiment": "ablation",
+        "title": "Ablation (Table I)",
         "robot": robot,
         "trials": trials,
         "seed": seed,
-        "conditions": {c: {"label": label, "feedback": config_for(c, "v2").__dict__}
-                       for c, (label, _) in CONDITIONS.items()},
+        "formulas": {c: {"label": label, "feedback": config_for(c, "v2").__dict__}
+                     for c, (label, _) in CONDITIONS.items()},
         "tables": tables,
         "agreement": {c: agreement(rows[c]) for c in CONDITIONS},
         "sensitivity": sensitivity(rows),
+        "conditions": {t: TERM_LABELS[t].replace("\\", "") for t in TERMS},
+        "metrics": {key: {"title": title, "better": better, "rate": False, "digits": digits}
+                    for key, title, better, digits in METRICS[:4]},
+        "table": {t: {key: mean_interval([r[key] for r in paper[t]], seed).to_dict()
+                      for key, *_ in METRICS[:4]} for t in TERMS},
+        "paper": {t: {key: [PAPER_TABLE_I[t][i], None] for i, (key, *_) in
+                      enumerate(METRICS[:4])} for t in TERMS},
+        "comparisons": comparisons(paper, seed),
         "params": first["params"],
         "cue_params": first["cue_params"],
         "trial_parameters": [t.__dict__ for t in drawn],
         "per_trial": {c: {t: [{k: v for k, v in r.items() if k not in ("params", "cue_params")}
                               for r in runs] for t, runs in by_term.items()}
                       for c, by_term in rows.items()},
+        "wall_seconds": round(time.perf_counter() - start, 1),
+        "jobs": 1,
     }
+
+
+def comparisons(by_term: dict[str, list[dict]], seed: int = 0) -> list[dict]:
+    """Per Table-I metric, the paper's best term against each other term on the same sessions
+    (the paper's formula): the paired difference, its interval, the verdict against the
+    paper's difference."""
+    out = []
+    for i, (key, title, better, _) in enumerate(METRICS[:4]):
+        pick = min if better == "min" else max
+        best = pick(PAPER_TABLE_I, key=lambda t: PAPER_TABLE_I[t][i])
+        for other in (t for t in TERMS if t != best):
+            diff = paired_difference([r[key] for r in by_term[best]],
+                                     [r[key] for r in by_term[other]], seed)
+            paper = PAPER_TABLE_I[best][i] - PAPER_TABLE_I[other][i]
+            out.append({"metric": key, "title": title, "treatment": best, "baseline": other,
+                        "effect": f"paper's comparison: {TERM_LABELS[best]} vs "
+                                  f"{TERM_LABELS[other]}",
+                        "difference": diff.to_dict(), "paper_difference": paper,
+                        "verdict": verdict(diff, paper)})
+    return out
 
 
 def _ranking(means: dict[str, float | None], better: str) -> list[str]:

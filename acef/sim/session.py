@@ -4,16 +4,18 @@ or on a robot server.
 `--leader PORT` opens the Dynamixel leader through its calibration (`open_hardware_session`:
 every device checked, the motors armed last); `--leader sim` puts the simulated operator on
 the simulated leader and runs the demo's plan in real time. The follower is the simulated
-robot in this process, stepping `substeps_for(rate)` physics steps per tick, or with
+robot in this process, stepping `substeps_for(rate)` physics steps per tick; with `backend` a
+real robot in this process (`acef.followers`: `xarm`, `ur`, `panda` at `robot_ip`); or with
 `follower="tcp://HOST:PORT"` the robot of an `acef robot-server` (`acef.link.LinkFollower`):
-the IK stays here, next to the leader, and sends joint targets; or with `backend` a real robot
-in this process (`acef.followers`: `xarm`, `ur`, `panda` at `robot_ip`).
+the IK stays here, next to the leader, and sends joint targets.
 
 A real robot (in this process or behind a robot server: its table height is not known) must
 stand at its home for the simulated operator (the first target is there); the real leader's
 workspace is anchored where the robot stands. On a real robot the simulated operator follows
 `touch_plan` (onto the table slowly) and holds still while it feels more than `REAL_PAUSE_N`:
 a position-servoed arm pushes as hard as its motors allow, and would stop on a collision error.
+`leader_type="joint_copy"` is a GELLO-style replica instead (`open_joint_copy_session`: read
+only, no IMU, no force cue).
 """
 
 from __future__ import annotations
@@ -34,7 +36,12 @@ from acef.sim.demo import demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower
-from acef.teleop.session import SessionResult, drive, open_hardware_session
+from acef.teleop.session import (
+    SessionResult,
+    drive,
+    open_hardware_session,
+    open_joint_copy_session,
+)
 from acef.view import Status, open_view
 from acef.view.web import LOOPBACK
 
@@ -83,43 +90,57 @@ def run_teleop(
     backend: str = "sim",
     robot_ip: str | None = None,
     robot_port: int | None = None,
+    leader_type: str = "acef",
 ) -> SessionResult:
     """Run until `seconds` (default: the simulated operator's plan, or Ctrl-C on hardware).
 
     `view` (`acef.view.VIEWS`): the live view; "auto" opens one for a person on the leader.
-    `follower`: "sim" (in this process) or a robot server's tcp://HOST:PORT (no live view
-    here: the view draws a follower simulated in this process). `plan`: the simulated
-    operator's (default: the demo's; `touch_plan` on a real robot). `backend`: a real robot
-    in this process (`acef.followers.BACKENDS`) at `robot_ip` (command port `robot_port`).
+    `follower`: "sim" (in this process) or a robot server's tcp://HOST:PORT; `backend`: a real
+    robot in this process (no live view with either: the view draws a follower simulated in
+    this process). `plan`: the simulated operator's (default: the demo's; `touch_plan` on a
+    real robot).
     """
     spec = get_spec(robot)
     layout = TableLayout()
+    joint_copy = leader_type == "joint_copy"
+    if joint_copy and (imu_port != "sim" or trigger_id is not None):
+        raise InputError("--imu and --trigger-id are not used with a joint-copy leader: its "
+                         "wrist joints give the tool's orientation, and its gripper stays open")
+    if joint_copy and feedback is not None and feedback.enabled:
+        raise InputError("a joint-copy leader has no motors to render force feedback; "
+                         "use --feedback off with --leader-type joint-copy")
+    if joint_copy and (glove_port is not None or view not in ("auto", "none")):
+        raise InputError("--glove and --view are not available with a joint-copy leader yet; "
+                         "leave them out (or --view none)")
+    if joint_copy and leader_port == "sim" and (follower != "sim" or backend != "sim"):
+        raise InputError("the simulated joint-copy operator drives the simulated robot; with "
+                         "--follower or --backend give the replica's port (--leader PORT)")
     if follower != "sim" and backend != "sim":
-        raise InputError("--backend drives a robot from this process, --follower one on a robot "
-                         "server: give one (on the robot PC: acef robot-server --backend "
-                         f"{backend} --ip IP)")
-    if follower != "sim" or backend != "sim":
+        raise InputError("--follower tcp://... and --backend both name the robot: use --backend "
+                         "on the robot PC's `acef robot-server`, --follower on the leader PC")
+    if follower != "sim" or backend != "sim" or joint_copy:
         if view not in ("auto", "none"):
-            raise InputError(f"--view {view} draws a follower simulated in this process; with "
-                             "--follower tcp://... or --backend leave --view out (the view "
-                             "cannot draw the robot)")
+            raise InputError(f"--view {view} draws a follower simulated in this process, not "
+                             "a real or remote robot: leave --view out")
         view = "none"
     with contextlib.ExitStack() as stack:
-        link = None
+        real: Follower | None = None
         rate = 1.0 / layout.timestep if leader_port == "sim" else rate_hz
         if follower != "sim":
             link = LinkFollower(follower, spec, rate, connect_timeout_s=connect_timeout_s)
             stack.callback(link.close)
             link.connect()
+            real = link
         elif backend != "sim":
-            link = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate)
-            stack.callback(link.close)
+            robot_arm = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate)
+            stack.callback(robot_arm.close)
+            real = robot_arm
         if leader_port == "sim":
-            if plan is None and link is not None and link.table_top_in_base is None:
-                system = sim_operator_on(link, spec, feedback)  # a real robot
+            if plan is None and real is not None and real.table_top_in_base is None:
+                system = sim_operator_on(real, spec, feedback)  # a real robot
             else:
                 system = build_sim_teleop(spec, ScriptedPlan(plan or demo_plan()),
-                                          feedback=feedback, drive=link)
+                                          feedback=feedback, device=leader_type, drive=real)
             loop = system.loop
             loop.clock = RateClock(1.0 / loop.dt, realtime=True)
             live = open_view(view, loop, system.follower, person=False, host=view_host,
@@ -130,12 +151,17 @@ def run_teleop(
             stack.callback(loop.stop)  # first on the way out: the leader's torque off
             loop.clock.start()
             return drive(loop, seconds or system.duration, live and live.publish)
-        sim = None if link is not None else \
+        sim = None if real is not None else \
             SimFollower(spec, layout, substeps=substeps_for(rate_hz, layout.timestep))
+        if joint_copy:
+            robot = real or sim
+            loop = open_joint_copy_session(stack, spec, robot, robot.q, leader_port,
+                                           calibration, accept_slow_usb)
+            return drive(loop, seconds)
         session = open_hardware_session(
-            stack, spec, link or sim, leader_port, imu_port, imu_kind, calibration, feedback,
+            stack, spec, real or sim, leader_port, imu_port, imu_kind, calibration, feedback,
             trigger_id, trigger_calibration, accept_slow_usb, glove_port, hand_calibration,
-            start_q=None if link is None else link.q,
+            start_q=None if real is None else real.q,
         )
         live = open_view(view, session.loop, sim, person=True, host=view_host,
                          port=view_port, status=Status(mode=f"acef teleop: {spec.name} on the "
