@@ -91,3 +91,12 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
         summary = json.loads(out)
         assert summary["backend"] == "xarm" and summary["sessions"] == 1
         assert summary["robot_commands"]["fault"] is None
+
+
+def test_a_real_backend_is_refused_in_words_without_its_address_or_for_another_robot(capsys):
+    from acef.cli.main import main
+
+    assert main(["robot-server", "--robot", "xarm7", "--backend", "xarm"]) == 2
+    assert "needs the robot's address: --ip IP" in capsys.readouterr().err
+    assert main(["robot-server", "--robot", "panda", "--backend", "xarm", "--ip", "x"]) == 2
+    assert "drives xarm6, xarm7, not panda" in capsys.readouterr().err
