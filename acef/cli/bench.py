@@ -148,12 +148,17 @@ def _feedback(args: argparse.Namespace) -> int:
 
 
 def _real_cue(args: argparse.Namespace) -> int:
+    from acef.errors import InputError
     from acef.sim.real_cue import SOURCES, format_row, measure
 
     robots = [args.robot] if args.robot else ["xarm7", "ur5e", "panda"]
+    unknown = [r for r in robots if r not in SOURCES]
+    if unknown:
+        raise InputError(f"no emulated real robot {unknown[0]!r} for bench real-cue; valid: "
+                         f"{', '.join(SOURCES)}")
     rows = []
     for robot in robots:
-        for source in SOURCES.get(robot, ("?",)):
+        for source in SOURCES[robot]:
             rows.append(measure(robot, source))
             if not args.json:
                 print(format_row(rows[-1]), flush=True)
