@@ -38,3 +38,21 @@ def test_an_unreachable_robot_fails_with_the_fix():
     checks = doctor.check_xarm(host, None)
     assert [c.name for c in checks] == ["robot commands"]
     assert checks[0].status == "fail" and f"ping {host}" in checks[0].fix
+
+
+def test_ur_checks_read_the_rtde_stream_and_name_a_protective_stop_with_its_fix():
+    """The real ur_rtde receive interface on the emulated controller's RTDE stream."""
+    import pytest
+
+    pytest.importorskip("rtde_receive")
+    host = loopback_host(30004)
+    with EmulatorProcess("acef.sim.emulators.ur:UREmulator", spec="ur5e", host=host) as emu:
+        healthy = _by_name(doctor.check_ur(host))
+        emu.call("protective_stop")
+        stopped = _by_name(doctor.check_ur(host))
+    assert healthy["robot rtde"].status == "ok" and healthy["robot mode"].status == "ok"
+    assert healthy["robot safety"].status == "ok" and healthy["robot safety"].detail == "normal"
+    safety = stopped["robot safety"]
+    assert safety.status == "fail" and safety.detail == "protective stop"
+    assert "unlock the protective stop" in safety.fix
+    assert [c.status for c in doctor.check_ur(loopback_host(30004))] == ["fail"]  # nobody there

@@ -27,10 +27,12 @@ def register(verbs: argparse._SubParsersAction) -> None:
     doctor.add_argument("--leader", help="serial port of the leader")
     doctor.add_argument("--imu", help="serial port of the IMU")
     add_imu_kind(doctor)
-    doctor.add_argument("--robot-ip", help="an xArm controller's address: reachable, "
-                        "firmware, mode, state, errors")
+    doctor.add_argument("--robot-ip", help="a robot controller's address: reachable, firmware, "
+                        "mode, state, errors (xArm); RTDE, robot and safety mode (UR)")
     doctor.add_argument("--robot-port", type=int,
-                        help="its command port, if not 502 (an emulator)")
+                        help="an xArm's command port, if not 502 (an emulator)")
+    doctor.add_argument("--robot-kind", choices=["xarm", "ur"], default="xarm",
+                        help="the controller at --robot-ip")
     add_json(doctor)
     doctor.set_defaults(run=_doctor)
 
@@ -88,6 +90,6 @@ def _doctor(args: argparse.Namespace) -> int:
     from acef.devices.doctor import exit_code, format_report, report_json, run_doctor
 
     checks = run_doctor(args.leader, args.imu, args.imu_kind, robot_ip=args.robot_ip,
-                        robot_port=args.robot_port)
+                        robot_port=args.robot_port, robot_kind=args.robot_kind)
     print(report_json(checks) if args.json else format_report(checks))
     return exit_code(checks)

@@ -86,8 +86,10 @@ def run_doctor(
     render: bool = True,
     robot_ip: str | None = None,
     robot_port: int | None = None,
+    robot_kind: str = "xarm",
 ) -> list[Check]:
-    """All checks, in the order a user should fix them (a failed leader port skips the rest)."""
+    """All checks, in the order a user should fix them (a failed leader port skips the rest).
+    `robot_kind`: the controller at `robot_ip`, "xarm" or "ur"."""
     checks = [check_python(), *check_packages()]
     if render:
         checks.append(check_render())
@@ -98,7 +100,8 @@ def run_doctor(
     if imu_port is not None:
         checks.append(check_imu(imu_port, imu_kind))
     if robot_ip is not None:
-        checks.extend(check_xarm(robot_ip, robot_port))
+        checks.extend(check_ur(robot_ip) if robot_kind == "ur"
+                      else check_xarm(robot_ip, robot_port))
     return checks
 
 
@@ -522,3 +525,46 @@ def report_json(checks: Sequence[Check]) -> str:
 def exit_code(checks: Sequence[Check]) -> int:
     """1 when any check failed (warnings do not fail the doctor)."""
     return int(any(c.status == "fail" for c in checks))
+
+
+def check_ur(ip: str) -> list[Check]:
+    """A UR e-Series controller at `ip`: its RTDE stream (TCP 30004, through ur_rtde's receive
+    interface), its robot mode and safety mode, each with the fix. Read-only: nothing is
+    uploaded, the arm does not move."""
+    from acef.followers import ur
+
+    why = _reachable(ip, ur.RTDE_PORT)
+    if why:
+        return [Check("robot rtde", "fail", f"{ip}:{ur.RTDE_PORT} does not answer ({why})",
+                      f"check the robot's IP (teach pendant: Settings → System → Network), the "
+                      f"cable, and `ping {ip}`")]
+    import rtde_receive
+
+    try:
+        receive = rtde_receive.RTDEReceiveInterface(ip, ur.FREQUENCY, ur.DOCTOR_VARIABLES)
+    except RuntimeError as exc:
+        return [Check("robot rtde", "fail", f"RTDE at {ip} refused the stream ({exc})",
+                      "reboot the controller; check that no other program holds RTDE")]
+    try:
+        deadline = time.monotonic() + 2.0
+        while receive.getTimestamp() <= 0.0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        mode, safety = int(receive.getRobotMode()), int(receive.getSafetyMode())
+    finally:
+        receive.disconnect()
+    checks = [Check("robot rtde", "ok", f"{ip}:{ur.RTDE_PORT} streams RTDE")]
+    if mode == ur.RUNNING:
+        checks.append(Check("robot mode", "ok", "running (powered on, brakes released)",
+                            data={"robot_mode": mode}))
+    else:
+        checks.append(Check("robot mode", "fail", f"robot mode {mode}: not running",
+                            "power the robot on and release the brakes on the teach pendant",
+                            {"robot_mode": mode}))
+    words = ur.SAFETY_MODES.get(safety, f"safety mode {safety}")
+    if safety in (1, 2):
+        checks.append(Check("robot safety", "ok", words, data={"safety_mode": safety}))
+    else:
+        checks.append(Check("robot safety", "fail", words, ur.SAFETY_FIXES.get(
+            safety, "see the teach pendant, fix it, then start again"),
+            {"safety_mode": safety}))
+    return checks

@@ -40,8 +40,10 @@ from acef.followers.wrench import ArmModel, ContactEstimate, CueConfig
 from acef.robots.spec import RobotSpec
 
 FREQUENCY = 500.0  # e-Series; a CB3 runs at 125 Hz
+RTDE_PORT = 30004
 VARIABLES = ["timestamp", "actual_q", "actual_qd", "actual_TCP_force", "robot_mode",
              "safety_mode", "runtime_state", "safety_status_bits"]
+DOCTOR_VARIABLES = ["timestamp", "robot_mode", "safety_mode"]
 SAFETY_MODES = {1: "normal", 2: "reduced", 3: "protective stop", 4: "recovery",
                 5: "safeguard stop", 6: "system emergency stop", 7: "robot emergency stop",
                 8: "violation", 9: "fault"}
