@@ -112,13 +112,24 @@ def sdk_control_port(port: int | None) -> Iterator[None]:
             XCONF.SocketConf.TCP_CONTROL_PORT = saved
 
 
+class _Stderr:
+    """Whatever `sys.stderr` is when the SDK writes (a stream fixed at import outlives a
+    replaced one, e.g. a test's capture)."""
+
+    def write(self, text: str) -> int:
+        return sys.stderr.write(text)
+
+    def flush(self) -> None:
+        sys.stderr.flush()
+
+
 def _sdk_logs_to_stderr() -> None:
     """The SDK prints and logs to stdout; stdout is acef's (`--json`): send them to stderr."""
     with contextlib.redirect_stdout(sys.stderr):
         from xarm.core.utils import log
     for handler in (log.Logger.stream_handler, log.stream_handler):
-        if handler.stream is sys.stdout:
-            handler.setStream(sys.stderr)
+        if not isinstance(handler.stream, _Stderr):
+            handler.setStream(_Stderr())
 
 
 def open_api(ip: str, port: int | None = None) -> Any:
