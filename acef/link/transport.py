@@ -4,13 +4,17 @@ One connection carries both directions: the leader's DEALER talks to the robot's
 the robot knows who commands it and answers only that peer. The leader's socket queues
 nothing while disconnected (`IMMEDIATE`): a command that cannot leave now is dropped and
 counted, never delivered late. Both sides read everything that has arrived and keep the
-newest (`drain`). Messages above `TRANSPORT_LIMIT` are refused by ZeroMQ itself, which drops
-that connection; below it, `acef.link.messages` refuses what it does not accept.
+newest (`drain`); a side that would sleep waits on its socket instead (`wait_readable`), so
+that what arrives is taken in, and stamped, when it arrives. Messages above `TRANSPORT_LIMIT`
+are refused by ZeroMQ itself, which drops that connection; below it, `acef.link.messages`
+refuses what it does not accept.
 """
 
 from __future__ import annotations
 
 import re
+import select
+import time
 
 import zmq
 
@@ -43,19 +47,21 @@ def _common(socket: zmq.Socket) -> zmq.Socket:
 
 def leader_socket(context: zmq.Context, address: str) -> zmq.Socket:
     """The leader's end, connecting to the robot server (and reconnecting by itself)."""
-    socket = _common(context.socket(zmq.DEALER))
+    check_address(address, "follower address")  # before a socket exists: an open one would
+    socket = _common(context.socket(zmq.DEALER))  # block the context's term()
     socket.setsockopt(zmq.IMMEDIATE, 1)
     socket.setsockopt(zmq.RECONNECT_IVL, int(RECONNECT_S * 1e3))
     socket.setsockopt(zmq.RECONNECT_IVL_MAX, int(4 * RECONNECT_S * 1e3))
-    socket.connect(check_address(address, "follower address"))
+    socket.connect(address)
     return socket
 
 
 def robot_socket(context: zmq.Context, address: str) -> zmq.Socket:
     """The robot server's end, listening on `address`."""
+    check_address(address, "bind address")
     socket = _common(context.socket(zmq.ROUTER))
     try:
-        socket.bind(check_address(address, "bind address"))
+        socket.bind(address)
     except zmq.ZMQError as exc:
         socket.close()
         raise DeviceError(f"cannot listen on {address}: {exc.strerror}; is another robot "
@@ -82,3 +88,16 @@ def drain(socket: zmq.Socket) -> list[list[bytes]]:
     while len(out) < DRAIN_LIMIT and socket.getsockopt(zmq.EVENTS) & zmq.POLLIN:
         out.append(socket.recv_multipart(zmq.NOBLOCK))  # cheaper than a failing recv
     return out
+
+
+def wait_readable(socket: zmq.Socket, seconds: float) -> bool:
+    """Wait at most `seconds` (finer than ZeroMQ's millisecond poll) for a message to read."""
+    deadline = time.perf_counter() + seconds
+    fd = socket.getsockopt(zmq.FD)  # edge-triggered: it wakes us; EVENTS says what is there
+    while True:
+        if socket.getsockopt(zmq.EVENTS) & zmq.POLLIN:
+            return True
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return False
+        select.select([fd], [], [], left)
