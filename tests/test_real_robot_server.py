@@ -84,8 +84,10 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
     assert np.percentile(approach, 95) < 0.5 * after.max()  # just before: it is not
     assert commanded > 500 and status["state"] == 4  # streamed, then stopped
     assert "Traceback" not in err, err
-    if server.returncode == 2:  # the arm, held on the table, tripped its collision error
+    if "acef: error:" in err:  # the arm, held on the table, tripped its collision error
         assert "acef: error: controller error C31" in err, err  # one line, in words
+        # exit 2, or our SIGTERM reached it while it was exiting on its own
+        assert server.returncode in (2, -signal.SIGTERM), err
     else:
         assert server.returncode == 0, err
         summary = json.loads(out)
