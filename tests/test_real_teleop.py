@@ -32,7 +32,8 @@ def _run_until_contact(feedback: FeedbackConfig) -> tuple[np.ndarray, np.ndarray
                          host=host) as emu:
         with XArmFollower.connect(SPEC, host, emu.address["control_port"], dt=1 / RATE_HZ,
                                   stale_s=1.0) as follower:
-            system, loop = sim_operator_on(follower, SPEC, feedback)
+            system = sim_operator_on(follower, SPEC, feedback)
+            loop = system.loop
             loop.clock = RateClock(RATE_HZ, realtime=True)
             emu.call("record")
             loop.clock.start()

@@ -17,7 +17,11 @@ def register(verbs: argparse._SubParsersAction) -> None:
         "robot-server", help="serve a follower robot to a leader PC over the network")
     add_robot(server)
     server.add_argument("--backend", choices=list(BACKENDS), default="sim",
-                        help="; ".join(f"{k}: {doc}" for k, (doc, _) in BACKENDS.items()))
+                        help="; ".join(f"{k}: {doc}" for k, doc in BACKENDS.items())
+                        + " (README 'Real robots')")
+    server.add_argument("--ip", help="a real robot's controller address (--backend)")
+    server.add_argument("--port", type=int,
+                        help="its command port, if not the vendor's (an emulator)")
     server.add_argument("--bind", default="tcp://127.0.0.1:5555",
                         help="where to listen (tcp://0.0.0.0:5555: every interface)")
     server.add_argument("--dead-time-ms", type=float, default=defaults.dead_time_s * 1e3,
@@ -45,7 +49,8 @@ def _robot_server(args: argparse.Namespace) -> int:
         signal.signal(signum, interrupt)  # SIGINT where a shell started us in the background
     config = EngageConfig(dead_time_s=args.dead_time_ms / 1e3,
                           align_bound_rad=args.align_bound, ramp_s=args.ramp_s)
-    summary = run_robot_server(args.robot, args.backend, args.bind, config, args.seconds)
+    summary = run_robot_server(args.robot, args.backend, args.bind, config, args.seconds,
+                               ip=args.ip, port=args.port)
     if args.json:
         print_json(summary)
         return 0
@@ -59,6 +64,9 @@ def _robot_server(args: argparse.Namespace) -> int:
           f"last command; dead time {summary['dead_time_ms']:.0f} ms), engagements "
           f"{summary['engagements']}, largest target step {summary['worst_target_step_rad']:.4f}"
           " rad")
+    if "robot_commands" in summary:
+        rc = summary["robot_commands"]
+        print("  robot: " + ", ".join(f"{k} {v}" for k, v in rc.items()))
     return 0
 
 

@@ -88,14 +88,14 @@ def _teleop(args: argparse.Namespace) -> int:
     if args.input != "leader" and args.follower != "sim":
         raise InputError("--follower tcp://... needs the leader (--input leader): the keyboard "
                          "and the SpaceMouse drive the simulated robot in this process")
+    if args.input != "leader" and args.backend != "sim":
+        raise InputError(f"--backend {args.backend} needs the leader (--input leader): the "
+                         "keyboard and the SpaceMouse drive the simulated robot in this process")
     if args.input != "leader" and leader_type != "acef":
         raise InputError("--leader-type joint-copy is a leader; leave out --input")
     view = {"view": args.view, "view_host": args.view_host, "view_port": args.view_port}
     try:
         if args.input != "leader":
-            if args.backend != "sim":
-                raise InputError(f"--backend {args.backend} takes the leader's targets; "
-                                 "drop --input (keyboard and SpaceMouse drive the simulation)")
             result = run_input_teleop(
                 get_spec(args.robot), args.input, args.seconds, args.rate,
                 feedback_config(args), args.task, task_options(args), **view)

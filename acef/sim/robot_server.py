@@ -1,17 +1,20 @@
 """`acef robot-server`: the robot PC's side — a follower backend behind `acef.link.server`.
 
 Backends by name: `sim`, the simulated follower in its scene (the physics at 1 kHz under the
-soft controller, exactly as in-process). Real robots are further backends behind the same
-`acef.link.backend.RobotBackend` interface.
+soft controller, exactly as in-process), and the real robots of `acef.followers` (`xarm`,
+`ur`, `panda`) behind the same `acef.link.backend.RobotBackend` interface, stepped every
+`REAL_DT` (each adapter's own thread sends at its robot's rate).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
 
 import numpy as np
 
 from acef.errors import InputError
+from acef.followers import BACKENDS as FOLLOWERS
+from acef.followers import open_follower
 from acef.link.backend import RobotBackend
 from acef.link.engage import EngageConfig
 from acef.link.server import RobotServer
@@ -78,15 +81,21 @@ class SimBackend:
         return self.contact.on_robot(self.follower.data)
 
 
-BACKENDS: dict[str, tuple[str, Callable[[RobotSpec], RobotBackend]]] = {
-    "sim": ("the simulated follower in its scene (MuJoCo)", SimBackend),
-}
+SIM_BACKEND = "the simulated follower in its scene (MuJoCo)"
+BACKENDS: dict[str, str] = {"sim": SIM_BACKEND,
+                            **{name: doc for name, (doc, _, _) in FOLLOWERS.items()}}
+"""name → what it drives: the simulated follower, or a real robot (`acef.followers`)."""
+REAL_DT = 0.002  # a real robot's server period: its adapter sends at the robot's own rate
 
 
-def make_backend(name: str, spec: RobotSpec) -> RobotBackend:
+def make_backend(name: str, spec: RobotSpec, ip: str | None = None,
+                 port: int | None = None) -> RobotBackend:
+    """The backend `name` for `spec`: simulated, or the real robot at `ip` (command `port`)."""
+    if name == "sim":
+        return SimBackend(spec)
     if name not in BACKENDS:
         raise InputError(f"unknown robot backend {name!r}; valid: {', '.join(BACKENDS)}")
-    return BACKENDS[name][1](spec)
+    return open_follower(name, spec, ip, port, REAL_DT)
 
 
 def run_robot_server(
@@ -95,10 +104,18 @@ def run_robot_server(
     bind: str = "tcp://127.0.0.1:5555",
     config: EngageConfig | None = None,
     seconds: float | None = None,
+    ip: str | None = None,
+    port: int | None = None,
 ) -> dict:
-    """Serve until `seconds` (None: until Ctrl-C or SIGTERM); returns the summary."""
-    server = RobotServer(make_backend(backend, get_spec(robot)), bind, config)
-    try:
-        return {**server.serve(seconds), "backend": backend}
-    finally:
-        server.close()
+    """Serve until `seconds` (None: until Ctrl-C or SIGTERM); returns the summary. A real
+    robot is stopped however the server ends (its adapter's `close`)."""
+    with contextlib.ExitStack() as stack:
+        driven = make_backend(backend, get_spec(robot), ip, port)
+        if hasattr(driven, "close"):
+            stack.callback(driven.close)
+        server = RobotServer(driven, bind, config)
+        stack.callback(server.close)
+        summary = {**server.serve(seconds), "backend": backend}
+        if hasattr(driven, "telemetry"):
+            summary["robot_commands"] = driven.telemetry()
+        return summary

@@ -5,15 +5,15 @@ or on a robot server.
 every device checked, the motors armed last); `--leader sim` puts the simulated operator on
 the simulated leader and runs the demo's plan in real time. The follower is the simulated
 robot in this process, stepping `substeps_for(rate)` physics steps per tick; with `backend` a
-real robot in this process (`acef.followers`: e.g. `xarm` at `robot_ip`); or with
+real robot in this process (`acef.followers`: `xarm`, `ur`, `panda` at `robot_ip`); or with
 `follower="tcp://HOST:PORT"` the robot of an `acef robot-server` (`acef.link.LinkFollower`):
 the IK stays here, next to the leader, and sends joint targets.
 
-A real robot must stand at its home for the simulated operator (the first target is there);
-the real leader's workspace is anchored where the robot stands. On a real robot the simulated
-operator follows `touch_plan` (onto the table slowly) and holds still while it feels more than
-`REAL_PAUSE_N`: a position-servoed arm pushes as hard as its motors allow, and would stop on a
-collision error otherwise.
+A real robot (in this process or behind a robot server: its table height is not known) must
+stand at its home for the simulated operator (the first target is there); the real leader's
+workspace is anchored where the robot stands. On a real robot the simulated operator follows
+`touch_plan` (onto the table slowly) and holds still while it feels more than `REAL_PAUSE_N`:
+a position-servoed arm pushes as hard as its motors allow, and would stop on a collision error.
 `leader_type="joint_copy"` is a GELLO-style replica instead (`open_joint_copy_session`: read
 only, no IMU, no force cue).
 """
@@ -36,7 +36,6 @@ from acef.sim.demo import demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower
-from acef.teleop.loop import TeleopLoop
 from acef.teleop.session import (
     SessionResult,
     drive,
@@ -51,16 +50,12 @@ REAL_PAUSE_N = 0.5  # felt force (N) at which the simulated operator holds still
 
 
 def sim_operator_on(follower: Follower, spec: RobotSpec,
-                    feedback: FeedbackConfig | None = None) -> tuple[SimTeleop, TeleopLoop]:
+                    feedback: FeedbackConfig | None = None) -> SimTeleop:
     """The simulated operator on the simulated leader, driving `follower` (a real robot) on
     `touch_plan`, holding still while it feels more than `REAL_PAUSE_N`. The simulated
     follower of the returned system only lends the operator its scene to plan in."""
-    system = build_sim_teleop(spec, ScriptedPlan(touch_plan, pause_threshold=REAL_PAUSE_N),
-                              feedback=feedback)
-    sim = system.loop
-    loop = TeleopLoop.anchored(sim.leader, sim.arm, sim.imu, follower, sim.ik, sim.clutch,
-                               system.feedback, gripper_input=system.rig, simulated=[system.rig])
-    return system, loop
+    return build_sim_teleop(spec, ScriptedPlan(touch_plan, pause_threshold=REAL_PAUSE_N),
+                            feedback=feedback, drive=follower)
 
 
 def touch_plan(home: np.ndarray, table: float) -> RobotWaypoints:
@@ -102,7 +97,8 @@ def run_teleop(
     `view` (`acef.view.VIEWS`): the live view; "auto" opens one for a person on the leader.
     `follower`: "sim" (in this process) or a robot server's tcp://HOST:PORT; `backend`: a real
     robot in this process (no live view with either: the view draws a follower simulated in
-    this process). `plan`: the simulated operator's (default: the demo's).
+    this process). `plan`: the simulated operator's (default: the demo's; `touch_plan` on a
+    real robot).
     """
     spec = get_spec(robot)
     layout = TableLayout()
@@ -132,23 +128,23 @@ def run_teleop(
         view = "none"
     with contextlib.ExitStack() as stack:
         real: Follower | None = None
+        rate = 1.0 / layout.timestep if leader_port == "sim" else rate_hz
         if follower != "sim":
-            rate = 1.0 / layout.timestep if leader_port == "sim" else rate_hz
             link = LinkFollower(follower, spec, rate, connect_timeout_s=connect_timeout_s)
             stack.callback(link.close)
             link.connect()
             real = link
         elif backend != "sim":
-            robot_arm = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate_hz)
+            robot_arm = open_follower(backend, spec, robot_ip, robot_port, 1.0 / rate)
             stack.callback(robot_arm.close)
             real = robot_arm
         if leader_port == "sim":
-            if real is None or follower != "sim":
+            if plan is None and real is not None and real.table_top_in_base is None:
+                system = sim_operator_on(real, spec, feedback)  # a real robot
+            else:
                 system = build_sim_teleop(spec, ScriptedPlan(plan or demo_plan()),
                                           feedback=feedback, device=leader_type, drive=real)
-                loop = system.loop
-            else:
-                system, loop = sim_operator_on(real, spec, feedback)
+            loop = system.loop
             loop.clock = RateClock(1.0 / loop.dt, realtime=True)
             live = open_view(view, loop, system.follower, person=False, host=view_host,
                              port=view_port, status=Status(mode="acef teleop: the simulated "
