@@ -73,6 +73,7 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
         assert ep["attrs"]["task"] == "lift" and ep["attrs"]["success"] is False
         assert ep["attrs"]["failure"] == "operator stopped: never grasped an object"
         t = ep["frames"]["time"][:, 0]
-        assert t[-1] - t[0] <= ep["attrs"]["time_s"] < t[0]  # from its start, not the session's
+        # from its start, not the session's: its frames' span, within two frames at 20 Hz
+        assert t[-1] - t[0] <= ep["attrs"]["time_s"] <= t[-1] - t[0] + 0.1
         poses.append(ep["frames"]["privileged/object_pose"][0])
     assert np.linalg.norm(poses[0][:2] - poses[1][:2]) > 1e-3  # the cube redrawn between them

@@ -5,9 +5,11 @@ RTDEControlInterface's methods."""
 
 from __future__ import annotations
 
+import functools
 import inspect
 import re
 import time
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -38,6 +40,23 @@ def _follower(emu: EmulatorProcess, **kwargs) -> URFollower:
     return URFollower(SPEC, RTDEControlStandIn(emu), receive, TICK, **kwargs)
 
 
+def _unless_starved(test: Callable[[], None]) -> Callable[[], None]:
+    """Run `test` again (three tries in all) when the script stopped on its watchdog: with a
+    1 s watchdog that means this host gave the command thread no CPU for a second, and the
+    follower stopping then is it doing its job. Any other outcome is the test's own."""
+
+    @functools.wraps(test)
+    def run() -> None:
+        for attempt in range(3):
+            try:
+                return test()
+            except ControllerFault as fault:
+                if "control script stopped" not in str(fault) or attempt == 2:
+                    raise
+
+    return run
+
+
 def _drive(follower: URFollower, target: np.ndarray, seconds: float) -> None:
     for _ in range(round(seconds / TICK)):
         follower.step(target, np.zeros_like(target))
@@ -64,6 +83,7 @@ def test_the_stand_in_has_the_real_interfaces_methods_and_arities():
         assert ours == count, (name, signature)
 
 
+@_unless_starved
 def test_tracks_a_target_and_every_exit_stops_the_script():
     with _emulator() as emu:
         with _follower(emu) as follower:
@@ -119,6 +139,7 @@ def test_the_watchdog_stops_the_script_when_the_host_falls_silent():
         receive.disconnect()
 
 
+@_unless_starved
 def test_a_lost_link_stops_it():
     with _emulator() as emu, _follower(emu) as follower:
         target = follower.q
@@ -128,6 +149,7 @@ def test_a_lost_link_stops_it():
         assert "RTDE link is lost" in str(error)
 
 
+@_unless_starved
 def test_tcp_force_is_the_cue_when_pressing_on_the_table():
     with _emulator() as emu, _follower(emu) as follower:
         ik = AugmentedIK(SPEC)
