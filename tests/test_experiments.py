@@ -139,3 +139,15 @@ def test_study_markdown_marks_each_curves_pareto_front():
     assert "| K = 600 * |" in text and "| K = 75 * |" in text and "| K = 300 |" in text
     assert "| alpha = 1e4 * |" in text and "| alpha = 1e6 * |" in text
     assert "| — |" in text  # an onset never felt prints as a dash, not 0 or nan
+
+
+def test_the_readme_row_of_the_ablation_keeps_its_seven_cells(one_trial):
+    """The terms' labels hold a '|' (|v|): unescaped, it would split the README's table row."""
+    import re
+
+    from acef.experiments.report import readme_table
+
+    row = readme_table([one_trial], "docs/experiments").splitlines()[2]
+    assert row.startswith("| `ablation`")
+    assert len(re.split(r"(?<!\\)\|", row)) == 9  # seven cells between the outer bars
+    assert one_trial["machine"]["cpus"] >= 1

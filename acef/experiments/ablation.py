@@ -24,6 +24,7 @@ import numpy as np
 
 from acef.experiments import DEFAULT_TRIALS
 from acef.experiments.cue_study import PREVIOUS
+from acef.experiments.task_tables import machine
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.cue import CueParams, cue_report
 from acef.metrics.intervals import mean_interval, paired_difference, verdict
@@ -226,6 +227,7 @@ def run_ablation(robot: str = "panda", trials: int = DEFAULT_TRIALS, seed: int =
                       for c, by_term in rows.items()},
         "wall_seconds": round(time.perf_counter() - start, 1),
         "jobs": 1,
+        "machine": machine(),
     }
 
 

@@ -95,9 +95,9 @@ def _verdicts(result: dict, headline: bool) -> str:
         counts = Counter(c["verdict"] for c in rows)
         return ", ".join(f"{counts[v]} {v}" for v in ("agrees", "disagrees", "inconclusive")
                          if counts[v])
+    label = {k: v.replace("|", "\\|") for k, v in result["conditions"].items()}  # in a cell
     pairs: dict[str, list[str]] = {}
     for c in rows:
-        label = result["conditions"]
         pair = f"{label[c['treatment']]} vs {label[c['baseline']]}"
         pairs.setdefault(pair, []).append(f"{c['title']} *{c['verdict']}*")
     return "; ".join(f"{pair}: {', '.join(verdicts)}" for pair, verdicts in pairs.items())
