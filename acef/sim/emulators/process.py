@@ -42,6 +42,18 @@ def loopback_host(*ports: int) -> str:
     raise DeviceError(f"no loopback address with ports {ports} free")
 
 
+def read_exactly(client: socket.socket, n: int) -> bytes | None:
+    """`n` bytes from a stream socket, or None once the peer has closed it."""
+    chunks, got = [], 0
+    while got < n:
+        chunk = client.recv(n - got)
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        got += len(chunk)
+    return b"".join(chunks)
+
+
 def _serve(conn: Any, target: str, kwargs: dict) -> None:
     module, name = target.split(":")
     try:

@@ -39,7 +39,7 @@ from acef.robots.scene import TableLayout
 from acef.robots.spec import RobotSpec
 from acef.sim.contact import ContactForce
 from acef.sim.emulators.plant import ArmPlant, StiffServo
-from acef.sim.emulators.process import EmulatorProcess
+from acef.sim.emulators.process import EmulatorProcess, read_exactly
 
 RTDE_PORT = 30004
 CONTROLLER_VERSION = (5, 15, 0, 0)  # e-Series (major > 3): ur_rtde streams at 500 Hz
@@ -269,11 +269,11 @@ class UREmulator:
         every = 1
         with contextlib.suppress(OSError):
             while self._running:
-                header = _read(client, 3)
+                header = read_exactly(client, 3)
                 if header is None:
                     break
                 size, kind = struct.unpack(">HB", header)
-                body = _read(client, size - 3) or b""
+                body = read_exactly(client, size - 3) or b""
                 reply = b""
                 if kind == ord("V"):
                     reply = b"\x01"
@@ -306,17 +306,6 @@ TYPES = {"timestamp": "DOUBLE", "actual_q": "VECTOR6D", "actual_qd": "VECTOR6D",
          "target_q": "VECTOR6D", "actual_TCP_force": "VECTOR6D", "robot_mode": "INT32",
          "safety_mode": "INT32", "runtime_state": "UINT32", "safety_status_bits": "UINT32",
          "robot_status_bits": "UINT32"}
-
-
-def _read(client: socket.socket, n: int) -> bytes | None:
-    chunks, got = [], 0
-    while got < n:
-        chunk = client.recv(n - got)
-        if not chunk:
-            return None
-        chunks.append(chunk)
-        got += len(chunk)
-    return b"".join(chunks)
 
 
 class RTDEControlStandIn:

@@ -45,6 +45,7 @@ from acef.robots.scene import TableLayout
 from acef.robots.spec import RobotSpec
 from acef.sim.contact import ContactForce
 from acef.sim.emulators.plant import ArmPlant, StiffServo
+from acef.sim.emulators.process import read_exactly
 
 REPORT_PORT = 30003
 REPORT_SIZE = 87
@@ -409,11 +410,11 @@ class XArmEmulator:
     def _serve_commands(self, client: socket.socket) -> None:
         client.settimeout(None)
         while self._running:
-            header = _read_exactly(client, 6)
+            header = read_exactly(client, 6)
             if header is None:
                 return
             transaction, protocol, length = struct.unpack(">HHH", header)
-            body = _read_exactly(client, length)
+            body = read_exactly(client, length)
             if body is None:
                 return
             if protocol not in (2, 3) or length < 1:
@@ -447,14 +448,3 @@ def _floats7(values: np.ndarray) -> bytes:
     padded = np.zeros(7)
     padded[: len(values)] = values
     return struct.pack("<7f", *padded)
-
-
-def _read_exactly(client: socket.socket, n: int) -> bytes | None:
-    chunks, got = [], 0
-    while got < n:
-        chunk = client.recv(n - got)
-        if not chunk:
-            return None
-        chunks.append(chunk)
-        got += len(chunk)
-    return b"".join(chunks)
