@@ -24,12 +24,12 @@ import atexit
 import contextlib
 import re
 import time
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 
 from acef.errors import DeviceError
+from acef.followers.base import RealFollower
 from acef.followers.guard import (
     ControllerFault,
     LinkLost,
@@ -66,7 +66,7 @@ def error_words(message: str) -> str:
     return f"the Panda stopped: {', '.join(names) or message} — {fixes or 'see Desk'}"
 
 
-class PandaFollower:
+class PandaFollower(RealFollower):
     """A Panda on panda-py as a `Follower` with loop period `dt`. `PandaFollower.connect`
     opens a robot; tests pass `acef.sim.emulators.franka.PandaStandIn`."""
 
@@ -179,13 +179,6 @@ class PandaFollower:
     def qd(self) -> np.ndarray:
         return np.asarray(self._state().dq, dtype=float)
 
-    @property
-    def table_top_in_base(self) -> float | None:
-        return None
-
-    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.lower.copy(), self.upper.copy()
-
     def hold(self) -> None:
         if self._started:
             self.controller.set_control(self.guard.stopping_point(), np.zeros(7))
@@ -207,10 +200,3 @@ class PandaFollower:
         if self._started:
             with contextlib.suppress(Exception):
                 self.panda.stop_controller()
-
-    def __enter__(self) -> PandaFollower:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()

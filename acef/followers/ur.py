@@ -22,12 +22,12 @@ import atexit
 import contextlib
 import threading
 import time
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 
 from acef.errors import DeviceError
+from acef.followers.base import RealFollower
 from acef.followers.guard import (
     ControllerFault,
     LinkLost,
@@ -71,7 +71,7 @@ class RTDEPacer(Pacer):
         self.control.waitPeriod(started)
 
 
-class URFollower:
+class URFollower(RealFollower):
     """A UR on ur-rtde as a `Follower` with loop period `dt`; `URFollower.connect` opens it."""
 
     def __init__(self, spec: RobotSpec, control: Any, receive: Any, dt: float, *,
@@ -210,13 +210,6 @@ class URFollower:
     def qd(self) -> np.ndarray:
         return np.asarray(self.receive.getActualQd(), dtype=float)
 
-    @property
-    def table_top_in_base(self) -> float | None:
-        return None
-
-    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.lower.copy(), self.upper.copy()
-
     def hold(self) -> None:
         if self._started:
             self.stream.post(self.guard.stopping_point())
@@ -239,10 +232,3 @@ class URFollower:
         for interface in (self.control, self.receive):
             with contextlib.suppress(Exception):
                 interface.disconnect()
-
-    def __enter__(self) -> URFollower:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()

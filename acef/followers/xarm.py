@@ -31,12 +31,12 @@ import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 
 from acef.errors import DeviceError
+from acef.followers.base import RealFollower
 from acef.followers.guard import (
     ControllerFault,
     LinkLost,
@@ -169,7 +169,7 @@ class ArmState:
     mode: int
 
 
-class XArmFollower:
+class XArmFollower(RealFollower):
     """An xArm on its SDK as a `Follower` with loop period `dt`. Use `XArmFollower.connect`."""
 
     def __init__(
@@ -395,13 +395,6 @@ class XArmFollower:
     def qd(self) -> np.ndarray:
         return self._latest().qd
 
-    @property
-    def table_top_in_base(self) -> float | None:
-        return None
-
-    def joint_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.lower.copy(), self.upper.copy()
-
     def hold(self) -> None:
         """Brake to a stop and stay (the robot server's hold)."""
         if self._started:
@@ -426,10 +419,3 @@ class XArmFollower:
             self.api.release_report_callback(self._on_report)
         with contextlib.suppress(Exception):
             self.api.disconnect()
-
-    def __enter__(self) -> XArmFollower:
-        return self
-
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
-        self.close()
