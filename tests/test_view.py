@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import os
 import socket
+import time
 import urllib.request
 
 import mujoco
@@ -150,6 +151,10 @@ def test_the_web_view_listens_on_loopback_only_and_serves_the_page():
     try:
         port = int(view.url.rsplit(":", 1)[1].strip("/"))
         assert view.url == f"http://127.0.0.1:{port}/"
+        # the viewer may reopen its socket when the model arrives: wait until it listens
+        deadline = time.monotonic() + 10.0
+        while not listening_addresses(view.process.pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert listening_addresses(view.process.pid) == {f"127.0.0.1:{port}"}
         with urllib.request.urlopen(view.url, timeout=30) as reply:
             assert reply.status == 200
