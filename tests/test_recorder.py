@@ -196,6 +196,42 @@ def test_block_policy_loses_nothing(tmp_path: Path) -> None:
     assert recorder.stats.frames_dropped == 0
 
 
+def test_a_blocked_loop_waits_for_half_the_backlog_not_for_one_frame(tmp_path: Path) -> None:
+    """40 frames offered far faster than they render, 8 in flight at most: waiting for one
+    free slot would block ~32 times (lock-step); waiting for half the backlog blocks 8 times."""
+    recorder, frames, loop = small_recorder(tmp_path / "ds", "block", max_pending=8)
+    recorder.begin_episode({"seed": 0})
+    for _ in range(40):
+        assert recorder.add(frames(loop.tick()))
+    recorder.end_episode(True)
+    assert [r.frames for r in recorder.close()] == [40]
+    assert 1 <= recorder.stats.waits <= (40 - 8) // 4 + 1
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="SCHED_IDLE and /proc: Linux")
+def test_the_render_process_leaves_the_loop_its_cpu(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """Lowest priority, and software GL draws in the render thread: no llvmpipe workers that
+    could take the loop's core."""
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
+    allowed = os.sched_getaffinity(0)
+    recorder, frames, loop = small_recorder(tmp_path / "ds", "block", max_pending=8)
+    if len(allowed) >= 2:  # CPUs of their own: the loop keeps one, the renderer the others
+        loop_cpus, render_cpus = os.sched_getaffinity(0), os.sched_getaffinity(recorder.pid)
+        assert len(loop_cpus) == 1 and render_cpus == allowed - loop_cpus
+    with recorder:
+        recorder.begin_episode({"seed": 0})
+        recorder.add(frames(loop.tick()))
+        recorder.end_episode(True)
+        while not recorder.poll():  # the first frame is rendered: GL is up
+            time.sleep(0.05)
+        assert os.sched_getscheduler(recorder.pid) == os.SCHED_IDLE
+        tasks = Path(f"/proc/{recorder.pid}/task")
+        names = [(t / "comm").read_text().strip() for t in tasks.iterdir()]
+        assert not [n for n in names if n.startswith("llvmpipe")], names
+    assert os.sched_getaffinity(0) == allowed  # the loop's thread is free again
+
+
 CHILD = r"""
 import os, sys
 os.environ.setdefault("MUJOCO_GL", "egl")

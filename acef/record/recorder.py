@@ -21,6 +21,19 @@ room is dropped and counted, never waited for; with "block" (offline simulation,
 time does not depend on wall time) the loop waits for the renderer, so nothing is lost.
 Control messages are never dropped and never wait.
 
+A blocked loop waits until half of the backlog has rendered, not for one free slot. A
+simulation runs ~5× faster than two software-rendered cameras, so one-slot waits put the loop
+in lock-step with the renderer: a sleep every 50 ticks, and ticks that start on a cold core
+(on the 2-core machine: 5× the misses of a loop that runs ahead, at the same rendering work).
+
+The render process runs with the lowest CPU priority (`SCHED_IDLE` on Linux, else nice 10)
+and draws in its own thread (`LP_NUM_THREADS=0`: no llvmpipe worker threads). Where the
+process may use two or more CPUs (Linux), the two also get CPUs of their own (`pin_cpus`):
+the thread that opens the recorder (the control loop) keeps the last allowed CPU while the
+recorder is open, the render process gets the others. A low priority alone still lets the
+scheduler put the renderer on the loop's core now and then (a ~4 ms stall); on the 2-core
+machine the split took the misses of a 58 s recording from ~50 to ~5.
+
 If the main process dies (even by SIGKILL), a watchdog thread in the render process sees it
 through the parent's sentinel and exits at once: the episode being written is lost, committed
 episodes stay intact (the storage's commit protocol guarantees it), no process is left behind.
@@ -55,6 +68,7 @@ from acef.robots.scene import ROBOT_PREFIX
 SIM_CAMERAS: dict[str, str] = {"agentview": "agentview", "wrist": ROBOT_PREFIX + "wrist"}
 OnFull = Literal["drop", "block"]
 START_TIMEOUT_S = 60.0
+MAX_PENDING: dict[str, int] = {"drop": 256, "block": 4096}  # frames; a frame is a few kB
 
 
 def start_spawned(process: multiprocessing.process.BaseProcess) -> None:
@@ -75,6 +89,33 @@ def start_spawned(process: multiprocessing.process.BaseProcess) -> None:
         sys.modules["__main__"] = main
         if saved is None:
             del os.environ["MUJOCO_GL"]
+
+
+@dataclass(frozen=True)
+class CpuSplit:
+    """The control loop's CPU and the render process's CPUs (see the module docstring)."""
+
+    allowed: frozenset[int]
+    loop: int
+    render: frozenset[int]
+
+    @classmethod
+    def of_this_thread(cls) -> CpuSplit | None:
+        """None where CPUs cannot be pinned (not Linux) or fewer than two are allowed."""
+        if not hasattr(os, "sched_setaffinity"):
+            return None
+        allowed = frozenset(os.sched_getaffinity(0))
+        if len(allowed) < 2:
+            return None
+        loop = max(allowed)
+        return cls(allowed, loop, allowed - {loop})
+
+    def pin_loop(self) -> None:
+        """The calling thread (Linux affinity is per thread) to the loop's CPU."""
+        os.sched_setaffinity(0, {self.loop})
+
+    def release_loop(self) -> None:
+        os.sched_setaffinity(0, self.allowed)
 
 
 class RateGate:
@@ -118,6 +159,7 @@ class RecorderStats:
 
     frames_sent: int = 0
     frames_dropped: int = 0
+    waits: int = 0  # times a "block" recorder made the loop wait for the renderer
     add_seconds: list[float] = field(default_factory=list)  # control-thread cost per add()
     render: dict[str, float] = field(default_factory=dict)
 
@@ -140,8 +182,9 @@ class Recorder:
         *,
         cameras: Mapping[str, str] = SIM_CAMERAS,
         on_full: OnFull = "drop",
-        max_pending: int = 256,
+        max_pending: int | None = None,
         gzip_level: int | None = 1,
+        pin_cpus: bool = True,
     ):
         if on_full not in ("drop", "block"):
             raise ValueError(f"on_full must be 'drop' or 'block', got {on_full!r}")
@@ -152,7 +195,7 @@ class Recorder:
         if image_keys and STATE_KEY not in features:
             raise ValueError("rendering images needs 'sim/state' in the schema")
         self.on_full = on_full
-        self.max_pending = max(1, int(max_pending))
+        self.max_pending = max(1, int(max_pending or MAX_PENDING[on_full]))
         self.stats = RecorderStats()
         self._config = {
             "path": str(path), "model_xml": model_xml, "features": dict(features),
@@ -160,6 +203,8 @@ class Recorder:
             "cameras": {k.removeprefix(CAMERA_PREFIX): cameras[k.removeprefix(CAMERA_PREFIX)]
                         for k in image_keys},
         }
+        self._cpus = CpuSplit.of_this_thread() if pin_cpus else None
+        self._config["render_cpus"] = self._cpus.render if self._cpus else None
         ctx = multiprocessing.get_context("spawn")
         self._queue: multiprocessing.Queue = ctx.Queue()
         self._results: multiprocessing.Queue = ctx.Queue()
@@ -182,6 +227,8 @@ class Recorder:
             self._process.join(5)
             raise RuntimeError(f"the render process did not start: {payload}")
         self.pid: int = int(payload)
+        if self._cpus is not None:
+            self._cpus.pin_loop()
 
     def _next_result(self, timeout: float | None) -> tuple[str, Any]:
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -224,15 +271,25 @@ class Recorder:
                 self._episode_dropped += 1
                 self.stats.add_seconds.append(time.perf_counter() - t0)
                 return False
-        else:
-            while not self._slots.acquire(timeout=1.0):
-                if not self._process.is_alive():
-                    raise RuntimeError("the render process died; see its error output")
+        elif not self._slots.acquire(block=False):
+            self._wait_for_half_the_backlog()
         self._queue.put(("frame", frame))
         self.stats.frames_sent += 1
         self._episode_frames += 1
         self.stats.add_seconds.append(time.perf_counter() - t0)
         return True
+
+    def _wait_for_half_the_backlog(self) -> None:
+        """Block until half of `max_pending` frames have rendered; hold one slot for the
+        frame being added and give the others back (see the module docstring: why half)."""
+        wanted = max(1, self.max_pending // 2)
+        self.stats.waits += 1
+        for _ in range(wanted):
+            while not self._slots.acquire(timeout=1.0):
+                if not self._process.is_alive():
+                    raise RuntimeError("the render process died; see its error output")
+        for _ in range(wanted - 1):
+            self._slots.release()
 
     def end_episode(self, success: bool, extra_attrs: Mapping[str, Any] | None = None) -> None:
         """Commit the open episode (asynchronously: see `poll` / `close` for the result)."""
@@ -298,6 +355,8 @@ class Recorder:
                 self._process.kill()
                 self._process.join()
             self._queue.close()
+            if self._cpus is not None:
+                self._cpus.release_loop()
         done, self._done = self._done, []
         return done
 
@@ -317,14 +376,25 @@ def _watch_parent() -> None:
     os._exit(3)
 
 
+def _yield_to_the_loop(cpus: frozenset[int] | None) -> None:
+    """Lowest CPU priority for this process and the threads it starts, on `cpus` if given;
+    software GL draws in the calling thread (llvmpipe reads LP_NUM_THREADS when its first
+    context is made)."""
+    if cpus:
+        os.sched_setaffinity(0, cpus)
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):  # not Linux
+        with contextlib.suppress(OSError):
+            os.nice(10)
+    os.environ.setdefault("LP_NUM_THREADS", "0")
+
+
 def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
                  results: multiprocessing.Queue, slots: Any) -> None:
     """The render process: one `DatasetWriter`, frames rendered and written in queue order."""
+    _yield_to_the_loop(config["render_cpus"])
     threading.Thread(target=_watch_parent, name="parent-watchdog", daemon=True).start()
-    # leave the control loop its core: below-normal priority, one software-GL thread
-    with contextlib.suppress(OSError):
-        os.nice(10)
-    os.environ.setdefault("LP_NUM_THREADS", "1")
     features: Features = config["features"]
     cameras: dict[str, str] = config["cameras"]
     size = next((tuple(f["shape"][:2]) for k, f in features.items()
