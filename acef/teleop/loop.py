@@ -75,8 +75,12 @@ class OpenGripper:
 
 def _finite(*values: np.ndarray) -> bool:
     """One check for several arrays: a sum of squares is finite only if every entry is (squares
-    cannot cancel an infinity, and a NaN spreads)."""
-    return math.isfinite(sum(float(np.dot(v, v)) for v in values))
+    cannot cancel an infinity, and a NaN spreads). A plain loop: a generator and `sum` cost
+    more than the dot products."""
+    total = 0.0
+    for v in values:
+        total += v @ v
+    return math.isfinite(total)
 
 
 class TeleopLoop:
