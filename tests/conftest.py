@@ -15,8 +15,9 @@ RECORDED_IMAGE = 32
 
 
 def acef_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    """`acef ARGS` in a fresh interpreter (off-screen GL chosen before mujoco loads)."""
-    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL") or "egl"}
+    """`acef ARGS` in a fresh interpreter, as a user runs it: no MUJOCO_GL (the CLI picks
+    off-screen GL itself, before mujoco loads)."""
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
     return subprocess.run([sys.executable, "-m", "acef.cli", *args], capture_output=True,
                           text=True, timeout=timeout, env=env, check=False)
 

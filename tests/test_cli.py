@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import inspect
 import json
+import os
 import subprocess
 import sys
 
@@ -186,3 +187,17 @@ def test_cli_defaults_are_the_librarys():
     for cli, library, names in pairs:
         for option, parameter in names.items():
             assert cli[option] == library[parameter], (option, cli[option], library[parameter])
+
+
+def test_the_cli_renders_off_screen_on_a_machine_without_a_display():
+    """The verb modules import mujoco, which picks its GL backend then: a CLI that set
+    MUJOCO_GL only once it ran got GLFW, and `acef eval` failed without a display."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    code = ("import acef.cli, mujoco\n"
+            "m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/>"
+            "</worldbody></mujoco>')\n"
+            "print(mujoco.Renderer(m, 16, 16).render().shape)\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120, env=env)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "(16, 16, 3)"

@@ -8,7 +8,6 @@ and keeps its traceback.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import warnings
 from collections.abc import Callable, Sequence
@@ -48,7 +47,6 @@ def _one_line_warning(message: Warning | str, category: type[Warning], filename:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")  # off-screen rendering, before mujoco loads GL
     warnings.formatwarning = _one_line_warning
     args = build_parser().parse_args(argv)
     return run_verb(args.run, args)

@@ -52,9 +52,12 @@ def _render_video(xml: str, states: np.ndarray, camera: str, size: tuple[int, in
     write_video(path, images, fps)
 
 
-def _through_controller(robot: str, xml: str, frames: dict[str, np.ndarray]) -> np.ndarray:
-    """EE deviation (m) per frame of a fresh follower driven by the recorded targets."""
-    follower = SimFollower(get_spec(robot), scene=mujoco.MjSpec.from_string(xml))
+def _through_controller(robot: str, xml: str, frames: dict[str, np.ndarray],
+                        base: np.ndarray) -> np.ndarray:
+    """EE deviation (m) per frame of a fresh follower driven by the recorded targets; `base`
+    is the recording's robot base, the frame of `ee/pos`."""
+    layout = TableLayout(robot_base=(float(base[0]), float(base[1]), float(base[2])))
+    follower = SimFollower(get_spec(robot), layout, scene=mujoco.MjSpec.from_string(xml))
     model, data = follower.model, follower.data
     restore_state(model, data, frames[STATE_KEY][0])
     q_target, grip, t = frames["action/q_target"], frames["action/gripper"][:, 0], frames["time"]
@@ -124,7 +127,7 @@ def replay(
         out["render_path"] = str(render_path)
     if through_controller:
         robot = attrs.get("robot") or env_args["env_kwargs"]["robot"]
-        deviation = _through_controller(robot, xml, frames)
+        deviation = _through_controller(robot, xml, frames, base)
         out["max_controller_deviation_m"] = float(deviation.max())
         out["mean_controller_deviation_m"] = float(deviation.mean())
     return out
