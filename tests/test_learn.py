@@ -19,7 +19,8 @@ torch = pytest.importorskip("torch")
 from conftest import acef_cli  # noqa: E402
 
 from acef.errors import InputError  # noqa: E402
-from acef.experiments.imitation import run_imitation_experiment  # noqa: E402
+from acef.experiments.imitation import run_imitation_experiment, save_results  # noqa: E402
+from acef.experiments.report import update_readme  # noqa: E402
 from acef.learn.act import ACT, TemporalEnsembler, act_loss, tiny_config  # noqa: E402
 from acef.learn.data import DemoDataset, resize_images  # noqa: E402
 from acef.learn.evaluate import (  # noqa: E402
@@ -302,6 +303,25 @@ def test_imitation_experiment_end_to_end(tmp_path):
     assert "95.0" in out["table"] and "60.0" in out["table"]
     assert any(n.startswith("lift: feedback changes policy success") for n in out["notes"])
     assert out["wall_seconds"] > 0 and out["cpus"] >= 1
+
+    # saved one task at a time (paper-sized tasks take hours each): merged, a re-run replaces
+    wipe = run_imitation_experiment(n_demos=1, steps=5, episodes=1, out_dir=tmp_path / "w",
+                                    tasks=("wipe",), progress=False, max_seconds=0.3)
+    results = tmp_path / "results"
+    save_results(wipe, results)
+    save_results(out, results)
+    json_file, markdown = save_results(out, results)
+    saved = json.loads(json_file.read_text())["rows"]
+    assert [(r["task"], r["arm"]) for r in saved] == [
+        ("lift", "ff"), ("lift", "regular"), ("wipe", "ff"), ("wipe", "regular")]
+    assert saved[0]["successes"] == rows["ff"]["successes"] and saved[0]["run"]["steps"] == 3
+    text = markdown.read_text()
+    assert "| lift, panda | on |" in text and "no successful demonstrations" in text
+    assert "lift: feedback changes policy success" in text and "N = 1 demonstrations" in text
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- imitation:begin -->\nstale\n<!-- imitation:end -->\nend\n")
+    update_readme(readme, text.rstrip("\n"), section="imitation")
+    assert "stale" not in readme.read_text() and "| wipe, panda | off |" in readme.read_text()
 
 
 def test_no_successful_demonstrations_is_reported_not_trained(tmp_path):

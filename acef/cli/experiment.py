@@ -39,7 +39,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
     experiment.add_argument("--results",
                             help="write NAME.json (every trial), NAME.md and NAME.png here; "
                                  "for `report`: where to read them")
-    experiment.add_argument("--readme", help="report: put the table into this README")
+    experiment.add_argument("--readme", help="report, imitation (with --results): put the "
+                                             "table into this README")
     add_json(experiment)
     experiment.add_argument("--demos", type=int, default=10,
                             help="imitation: demonstrations per condition")
@@ -71,6 +72,8 @@ def _experiment(args: argparse.Namespace) -> int:
             out_dir=args.out, tasks=tasks, config=args.config, senses=args.senses,
             paper=args.paper, robots=dict.fromkeys(tasks, args.robot) if args.robot else None,
         )
+        if args.results:
+            _save_imitation(result, args.results, args.readme)
         if args.json:
             print_json(result)
         else:
@@ -102,6 +105,20 @@ def _experiment(args: argparse.Namespace) -> int:
     else:
         print(text)
     return 0
+
+
+def _save_imitation(result: dict, folder: str, readme: str | None) -> None:
+    import sys
+
+    from acef.experiments.imitation import save_results
+    from acef.experiments.report import update_readme
+
+    paths = save_results(result, folder)
+    for path in paths:
+        print(f"wrote {path}", file=sys.stderr)
+    if readme:
+        update_readme(readme, paths[1].read_text("utf-8").rstrip("\n"), section="imitation")
+        print(f"updated {readme}", file=sys.stderr)
 
 
 def _report(args: argparse.Namespace) -> int:

@@ -5,7 +5,8 @@ beside the paper's figures) and `NAME.png` (one panel per metric: a bar per cond
 its 95 % interval, the paper's figure as a marker). `readme_table` reads those JSON files
 back and writes the README's summary table, so no figure in the README is ever typed;
 `update_readme` puts it between the README's `<!-- experiments:begin -->` and
-`<!-- experiments:end -->` markers.
+`<!-- experiments:end -->` markers (the imitation experiment, which trains policies, has a
+section of its own: `acef.experiments.imitation.save_results`).
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from pathlib import Path
 
 from acef.errors import InputError
 
-BEGIN, END = "<!-- experiments:begin -->", "<!-- experiments:end -->"
 ORDER = ("ablation", "stacking", "dragging", "mopping", "collection")
+OWN_SECTION = ("imitation",)  # trains policies: its table is a README section of its own
 
 
 def save(result: dict, markdown: str, folder: str | Path) -> list[Path]:
@@ -76,7 +77,7 @@ def _colour(result: dict, key: str) -> str:
 
 def load(folder: str | Path) -> list[dict]:
     """The experiment results saved in `folder`, in the paper's order."""
-    found = {p.stem: p for p in Path(folder).glob("*.json")}
+    found = {p.stem: p for p in Path(folder).glob("*.json") if p.stem not in OWN_SECTION}
     names = [n for n in ORDER if n in found] + sorted(set(found) - set(ORDER))
     if not names:
         raise InputError(f"no experiment results (NAME.json) in {folder}; run "
@@ -124,12 +125,14 @@ def readme_table(results: list[dict], folder: str) -> str:
     return "\n".join(lines)
 
 
-def update_readme(readme: str | Path, table: str) -> None:
-    """Replace the text between the README's experiment markers with `table`."""
+def update_readme(readme: str | Path, table: str, section: str = "experiments") -> None:
+    """Replace the text between the README's `<!-- SECTION:begin -->` and
+    `<!-- SECTION:end -->` markers with `table`."""
+    begin, end = f"<!-- {section}:begin -->", f"<!-- {section}:end -->"
     path = Path(readme)
     text = path.read_text("utf-8")
-    if BEGIN not in text or END not in text:
-        raise InputError(f"{path} has no {BEGIN} … {END} markers to put the table between")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{BEGIN}\n{table}\n{END}{tail}", "utf-8")
+    if begin not in text or end not in text:
+        raise InputError(f"{path} has no {begin} … {end} markers to put the table between")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    path.write_text(f"{head}{begin}\n{table}\n{end}{tail}", "utf-8")
