@@ -10,7 +10,7 @@ import acef
 
 # Bottom to top; a package may import its own layer's packages and the layers below.
 LAYERS = [
-    {"errors", "robots", "metrics"},
+    {"errors", "robots", "metrics", "processes"},
     {"ik", "control", "leader", "retarget"},
     {"feedback", "devices", "followers"},
     {"teleop", "operator", "inputs", "link"},

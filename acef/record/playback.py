@@ -19,8 +19,8 @@ import numpy as np
 
 from acef.control.targets import TargetDerivatives
 from acef.errors import InputError
+from acef.processes import start_helper
 from acef.record.hdf5 import DatasetReader
-from acef.record.recorder import start_spawned
 from acef.record.replay import restore_state
 from acef.record.schema import STATE_KEY
 from acef.record.video import write_video
@@ -120,7 +120,7 @@ def replay(
         process = multiprocessing.get_context("spawn").Process(
             target=_render_video, args=(xml, frames[STATE_KEY], camera, size, str(render_path),
                                         fps), name="acef-replay-render")
-        start_spawned(process)
+        start_helper(process)
         process.join()
         if process.exitcode != 0:
             raise RuntimeError(f"rendering {render_path} failed (exit code {process.exitcode})")

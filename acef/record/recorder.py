@@ -28,11 +28,11 @@ in lock-step with the renderer: a sleep every 50 ticks, and ticks that start on 
 
 The render process runs with the lowest CPU priority (`SCHED_IDLE` on Linux, else nice 10)
 and draws in its own thread (`LP_NUM_THREADS=0`: no llvmpipe worker threads). Where the
-process may use two or more CPUs (Linux), the two also get CPUs of their own (`pin_cpus`):
-the thread that opens the recorder (the control loop) keeps the last allowed CPU while the
-recorder is open, the render process gets the others. A low priority alone still lets the
-scheduler put the renderer on the loop's core now and then (a ~4 ms stall); on the 2-core
-machine the split took the misses of a 58 s recording from ~50 to ~5.
+process may use two or more CPUs (Linux), the two also get CPUs of their own (`pin_cpus`,
+`acef.processes.LoopCpu`): the thread that opens the recorder (the control loop) keeps the
+last allowed CPU while the recorder is open; the render process, and any helper started
+meanwhile (the live view), get the others. On the 2-core machine the split took the misses of
+a 58 s recording from ~50 to ~8.
 
 If the main process dies (even by SIGKILL), a watchdog thread in the render process sees it
 through the parent's sentinel and exits at once: the episode being written is lost, committed
@@ -46,11 +46,9 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import queue
-import sys
 import threading
 import time
 import traceback
-import types
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,6 +57,7 @@ from typing import Any, Literal
 import numpy as np
 
 from acef.errors import InputError
+from acef.processes import LoopCpu, start_helper
 from acef.record.hdf5 import DatasetWriter
 from acef.record.observation import StateRenderer
 from acef.record.schema import CAMERA_PREFIX, STATE_KEY, Features
@@ -69,53 +68,6 @@ SIM_CAMERAS: dict[str, str] = {"agentview": "agentview", "wrist": ROBOT_PREFIX +
 OnFull = Literal["drop", "block"]
 START_TIMEOUT_S = 60.0
 MAX_PENDING: dict[str, int] = {"drop": 256, "block": 4096}  # frames; a frame is a few kB
-
-
-def start_spawned(process: multiprocessing.process.BaseProcess) -> None:
-    """Start a spawn-context process that renders, whatever the caller has imported.
-
-    mujoco picks its GL backend when it is imported, so the child gets `MUJOCO_GL` (the
-    caller's, else "egl" for headless machines) in its environment. And spawn re-runs the
-    caller's main script in the child unless it is a module: the child needs nothing from it,
-    and a script without the `__main__` guard would start recording again, so it is hidden.
-    """
-    saved = os.environ.get("MUJOCO_GL")
-    os.environ["MUJOCO_GL"] = saved or "egl"
-    main = sys.modules["__main__"]
-    sys.modules["__main__"] = types.ModuleType("__main__")
-    try:
-        process.start()
-    finally:
-        sys.modules["__main__"] = main
-        if saved is None:
-            del os.environ["MUJOCO_GL"]
-
-
-@dataclass(frozen=True)
-class CpuSplit:
-    """The control loop's CPU and the render process's CPUs (see the module docstring)."""
-
-    allowed: frozenset[int]
-    loop: int
-    render: frozenset[int]
-
-    @classmethod
-    def of_this_thread(cls) -> CpuSplit | None:
-        """None where CPUs cannot be pinned (not Linux) or fewer than two are allowed."""
-        if not hasattr(os, "sched_setaffinity"):
-            return None
-        allowed = frozenset(os.sched_getaffinity(0))
-        if len(allowed) < 2:
-            return None
-        loop = max(allowed)
-        return cls(allowed, loop, allowed - {loop})
-
-    def pin_loop(self) -> None:
-        """The calling thread (Linux affinity is per thread) to the loop's CPU."""
-        os.sched_setaffinity(0, {self.loop})
-
-    def release_loop(self) -> None:
-        os.sched_setaffinity(0, self.allowed)
 
 
 class RateGate:
@@ -203,8 +155,7 @@ class Recorder:
             "cameras": {k.removeprefix(CAMERA_PREFIX): cameras[k.removeprefix(CAMERA_PREFIX)]
                         for k in image_keys},
         }
-        self._cpus = CpuSplit.of_this_thread() if pin_cpus else None
-        self._config["render_cpus"] = self._cpus.render if self._cpus else None
+        self._loop_cpu = LoopCpu() if pin_cpus else None
         ctx = multiprocessing.get_context("spawn")
         self._queue: multiprocessing.Queue = ctx.Queue()
         self._results: multiprocessing.Queue = ctx.Queue()
@@ -221,14 +172,16 @@ class Recorder:
         self._start()
 
     def _start(self) -> None:
-        start_spawned(self._process)
+        if self._loop_cpu is not None:
+            self._loop_cpu.pin()
+        start_helper(self._process)
         kind, payload = self._next_result(START_TIMEOUT_S)
         if kind != "ready":
             self._process.join(5)
+            if self._loop_cpu is not None:
+                self._loop_cpu.release()
             raise RuntimeError(f"the render process did not start: {payload}")
         self.pid: int = int(payload)
-        if self._cpus is not None:
-            self._cpus.pin_loop()
 
     def _next_result(self, timeout: float | None) -> tuple[str, Any]:
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -355,8 +308,8 @@ class Recorder:
                 self._process.kill()
                 self._process.join()
             self._queue.close()
-            if self._cpus is not None:
-                self._cpus.release_loop()
+            if self._loop_cpu is not None:
+                self._loop_cpu.release()
         done, self._done = self._done, []
         return done
 
@@ -376,12 +329,9 @@ def _watch_parent() -> None:
     os._exit(3)
 
 
-def _yield_to_the_loop(cpus: frozenset[int] | None) -> None:
-    """Lowest CPU priority for this process and the threads it starts, on `cpus` if given;
-    software GL draws in the calling thread (llvmpipe reads LP_NUM_THREADS when its first
-    context is made)."""
-    if cpus:
-        os.sched_setaffinity(0, cpus)
+def _yield_to_the_loop() -> None:
+    """Lowest CPU priority for this process and the threads it starts; software GL draws in
+    the calling thread (llvmpipe reads LP_NUM_THREADS when its first context is made)."""
     try:
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     except (AttributeError, OSError):  # not Linux
@@ -393,7 +343,7 @@ def _yield_to_the_loop(cpus: frozenset[int] | None) -> None:
 def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
                  results: multiprocessing.Queue, slots: Any) -> None:
     """The render process: one `DatasetWriter`, frames rendered and written in queue order."""
-    _yield_to_the_loop(config["render_cpus"])
+    _yield_to_the_loop()
     threading.Thread(target=_watch_parent, name="parent-watchdog", daemon=True).start()
     features: Features = config["features"]
     cameras: dict[str, str] = config["cameras"]

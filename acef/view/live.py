@@ -9,16 +9,15 @@ window) happens in the view's process (`acef.view.process`).
 from __future__ import annotations
 
 import multiprocessing
-import os
 import sys
 import time
-import types
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from acef.errors import InputError
+from acef.processes import start_helper
 from acef.view.frame import SharedFrame
 from acef.view.native import display_available
 from acef.view.overlay import Status
@@ -83,7 +82,8 @@ class LiveView:
 
         self.process = ctx.Process(target=view_main, name="acef-view", daemon=True,
                                    args=(config, self.model, self.frame.name, child, self._stop))
-        _start_spawned(self.process, kind)
+        # GLFW for a window; the web view renders in the browser
+        start_helper(self.process, gl="glfw" if kind == "native" else None)
         child.close()
         if not parent.poll(START_TIMEOUT_S):
             self.close()
@@ -149,23 +149,6 @@ class LiveView:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _start_spawned(process: multiprocessing.process.BaseProcess, kind: str) -> None:
-    """Start the view process with the GL it needs (GLFW for a window; the web view renders in
-    the browser), hiding a script's `__main__` from spawn (it would run it again)."""
-    saved = os.environ.get("MUJOCO_GL")
-    os.environ["MUJOCO_GL"] = "glfw" if kind == "native" else (saved or "egl")
-    main = sys.modules["__main__"]
-    sys.modules["__main__"] = types.ModuleType("__main__")
-    try:
-        process.start()
-    finally:
-        sys.modules["__main__"] = main
-        if saved is None:
-            del os.environ["MUJOCO_GL"]
-        else:
-            os.environ["MUJOCO_GL"] = saved
 
 
 def open_view(view: str, loop: Any, follower: Any, person: bool, host: str = LOOPBACK,
