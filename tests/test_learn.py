@@ -322,6 +322,18 @@ def test_imitation_experiment_end_to_end(tmp_path):
     readme.write_text("intro\n<!-- imitation:begin -->\nstale\n<!-- imitation:end -->\nend\n")
     update_readme(readme, text.rstrip("\n"), section="imitation")
     assert "stale" not in readme.read_text() and "| wipe, panda | off |" in readme.read_text()
+    # `acef experiment report` rebuilds the section from the saved rows, beside the table
+    markdown.unlink()
+    ablation = Path(__file__).parents[1] / "docs" / "experiments" / "ablation.json"
+    (results / "ablation.json").write_text(ablation.read_text())
+    readme.write_text("<!-- experiments:begin -->\n<!-- experiments:end -->\n"
+                      "<!-- imitation:begin -->\nstale\n<!-- imitation:end -->\n")
+    run = acef_cli("experiment", "report", "--results", str(results), "--readme", str(readme))
+    assert run.returncode == 0, run.stderr
+    assert markdown.read_text() == text
+    rebuilt = readme.read_text()
+    assert "| `ablation` (Table I) |" in rebuilt and "| lift, panda | on |" in rebuilt
+    assert "stale" not in rebuilt
 
 
 def test_no_successful_demonstrations_is_reported_not_trained(tmp_path):

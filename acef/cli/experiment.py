@@ -122,6 +122,8 @@ def _save_imitation(result: dict, folder: str, readme: str | None) -> None:
 
 
 def _report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from acef.errors import InputError
     from acef.experiments.report import load, readme_table, update_readme
 
@@ -129,9 +131,16 @@ def _report(args: argparse.Namespace) -> int:
         raise InputError("acef experiment report needs --results DIR (where the runs were "
                          "saved with e.g. `acef experiment stacking --results DIR`)")
     table = readme_table(load(args.results), args.results)
+    section = None
+    if (Path(args.results) / "imitation.json").is_file():  # its own section (needs torch)
+        from acef.experiments.imitation import write_markdown
+
+        section = write_markdown(args.results).read_text("utf-8")
     if args.readme:
         update_readme(args.readme, table)
+        if section is not None:
+            update_readme(args.readme, section.rstrip("\n"), section="imitation")
         print(f"updated {args.readme}")
     else:
-        print(table)
+        print(table if section is None else f"{table}\n\n{section}")
     return 0
