@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from acef.experiments import collection, dragging, mopping, stacking
-from acef.experiments.report import BEGIN, END, load, readme_table, save, update_readme
+from acef.experiments.report import load, readme_table, save, update_readme
 from acef.experiments.task_tables import Comparison, Metric, compare, design
 from acef.metrics.intervals import VERDICTS
 
@@ -129,7 +129,8 @@ def test_outputs_and_the_readme_table_are_generated_from_the_runs(results, tmp_p
         row = next(line for line in table.splitlines() if f"`{name}`" in line)
         assert all(v in row for v in verdicts) and f"| {result['trials']} |" in row
     readme = tmp_path / "README.md"
-    readme.write_text(f"# x\n\n{BEGIN}\nold, typed\n{END}\n\nafter\n")
+    readme.write_text("# x\n\n<!-- experiments:begin -->\nold, typed\n"
+                      "<!-- experiments:end -->\n\nafter\n")
     update_readme(readme, table)
     text = readme.read_text()
     assert "old, typed" not in text and table in text and text.endswith("after\n")
