@@ -84,10 +84,13 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
     assert np.percentile(approach, 95) < 0.5 * after.max()  # just before: it is not
     assert commanded > 500 and status["state"] == 4  # streamed, then stopped
     assert "Traceback" not in err, err
-    if "acef: error:" in err:  # the arm, held on the table, tripped its collision error
-        assert "acef: error: controller error C31" in err, err  # one line, in words
-        # exit 2, or our SIGTERM reached it while it was exiting on its own
-        assert server.returncode in (2, -signal.SIGTERM), err
+    if "controller error C31" in err:  # the arm, held on the table, tripped its collision
+        # error: in words (the command thread's line; the CLI's one line too, unless our
+        # SIGTERM came first)
+        assert "acef: error:" not in err or "acef: error: controller error C31" in err, err
+        # exit 2, or our SIGTERM reached it while it was exiting on its own (130: the CLI's
+        # exit on an interrupt)
+        assert server.returncode in (2, 130, -signal.SIGTERM), err
     else:
         assert server.returncode == 0, err
         summary = json.loads(out)
