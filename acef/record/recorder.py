@@ -155,7 +155,8 @@ class Recorder:
             "cameras": {k.removeprefix(CAMERA_PREFIX): cameras[k.removeprefix(CAMERA_PREFIX)]
                         for k in image_keys},
         }
-        self._loop_cpu = LoopCpu() if pin_cpus else None
+        self._pin_cpus = pin_cpus
+        self._loop_cpu = LoopCpu()  # releasing one never pinned is a no-op
         ctx = multiprocessing.get_context("spawn")
         self._queue: multiprocessing.Queue = ctx.Queue()
         self._results: multiprocessing.Queue = ctx.Queue()
@@ -172,14 +173,13 @@ class Recorder:
         self._start()
 
     def _start(self) -> None:
-        if self._loop_cpu is not None:
+        if self._pin_cpus:
             self._loop_cpu.pin()
         start_helper(self._process)
         kind, payload = self._next_result(START_TIMEOUT_S)
         if kind != "ready":
             self._process.join(5)
-            if self._loop_cpu is not None:
-                self._loop_cpu.release()
+            self._loop_cpu.release()
             raise RuntimeError(f"the render process did not start: {payload}")
         self.pid: int = int(payload)
 
@@ -308,8 +308,7 @@ class Recorder:
                 self._process.kill()
                 self._process.join()
             self._queue.close()
-            if self._loop_cpu is not None:
-                self._loop_cpu.release()
+            self._loop_cpu.release()
         done, self._done = self._done, []
         return done
 
