@@ -281,5 +281,6 @@ def wall_line(result: dict[str, Any]) -> str:
     return (f"wall time {result['wall_seconds'] / 60:.1f} min on {result['cpus']} CPU cores "
             f"(torch threads {result['threads']}); N = {result['n_demos']} demonstrations "
             f"per condition, {result['steps']} training steps, {result['episodes']} rollouts "
-            f"per policy, operator senses '{result['senses']}' in both conditions")
+            f"per policy, operator senses '{result['senses']}' in both conditions, "
+            f"seed {result['seed']}")
 
