@@ -201,3 +201,11 @@ def test_the_cli_renders_off_screen_on_a_machine_without_a_display():
                             timeout=120, env=env)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "(16, 16, 3)"
+
+
+def test_imitation_with_a_readme_but_nowhere_to_save_is_refused_before_it_runs():
+    result = acef("experiment", "imitation", "--tasks", "lift", "--readme", "README.md")
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "acef: error: --readme needs --results DIR (where the rows are saved, then put into "
+        "the README): add e.g. --results docs/experiments"]

@@ -61,6 +61,9 @@ def _experiment(args: argparse.Namespace) -> int:
     from acef.errors import InputError
 
     if args.name == "imitation":
+        if args.readme and not args.results:  # an hours-long run, then nothing written
+            raise InputError("--readme needs --results DIR (where the rows are saved, then "
+                             "put into the README): add e.g. --results docs/experiments")
         from acef.cli.learn import learn_package
 
         learn_package()  # one clear message if torch is missing
