@@ -172,7 +172,8 @@ def test_a_non_finite_torque_puts_the_motors_torque_off(emu: DynamixelEmulator) 
         assert _eventually(lambda: _torque(emu) == [1, 1, 1])
         with pytest.raises(NonFiniteError, match="leader torque"):
             leader.command_torque(np.array([0.0, np.nan, 0.1]))
-        assert _torque(emu) == [0, 0, 0]
+        # the torque-off sync write has no status reply: the emulator applies it on its thread
+        assert _eventually(lambda: _torque(emu) == [0, 0, 0])
         assert not leader.armed
 
 
