@@ -179,3 +179,15 @@ def test_trials_are_reproducible():
         return result
 
     assert once() == once()
+
+
+@pytest.mark.parametrize("senses", SENSES)
+def test_wipe_strategy_wipes_the_whole_path(senses):
+    """Fingers together, one pass along the seen markers wipes them all. (Seed 2: with the
+    fingers left open only one fingertip touched, 4 cm off the path, and five passes wiped
+    64 %.)"""
+    system = _system("wipe", senses, feedback=FeedbackConfig(enabled=senses == "force"), seed=2)
+    result = run_trial(system, 30.0)
+    assert result["success"], result
+    assert result["wiped_fraction"] == 1.0
+    assert system.operator.grip() == 1.0

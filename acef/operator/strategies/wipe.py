@@ -1,4 +1,5 @@
-"""robosuite's Wipe: press along the seen markers until none is left (five passes at most).
+"""robosuite's Wipe: fingers closed, press along the seen markers until none is left (five
+passes at most).
 
 With touch the person regulates the felt pressure; by sight it presses to a chosen depth, and
 deeper on each pass where it sees dirt left.
@@ -23,6 +24,7 @@ class WipeStrategy(Strategy):
     task_name = "wipe"
 
     def plan(self, op: ReactiveOperator) -> Iterator[None]:
+        yield from op.squeeze(1.0)  # fingers together: open, only one fingertip would wipe
         depth = self.table_z - float(op.rng.uniform(*VISION_PRESS_M))
         for attempt in range(PASSES):
             dirt = [op.vision.geom_position(f"marker{i}") for i in range(self.task.num_markers)]
