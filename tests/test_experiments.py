@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -17,6 +20,8 @@ from acef.experiments.ablation import (
     format_markdown,
     run_ablation,
 )
+
+DOCS = Path(__file__).parents[1] / "docs" / "experiments"
 
 
 def test_trials_are_seeded():
@@ -151,3 +156,44 @@ def test_the_readme_row_of_the_ablation_keeps_its_seven_cells(one_trial):
     assert row.startswith("| `ablation`")
     assert len(re.split(r"(?<!\\)\|", row)) == 9  # seven cells between the outer bars
     assert one_trial["machine"]["cpus"] >= 1
+
+
+NO_TORCH = """
+import sys
+class NoTorch:  # as where the learn extra is not installed
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] == "torch":
+            raise ImportError("No module named 'torch'")
+sys.meta_path.insert(0, NoTorch())
+from acef.cli.main import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def _report_without_torch(results) -> subprocess.CompletedProcess:
+    """`acef experiment report` in an interpreter where `import torch` fails."""
+    return subprocess.run([sys.executable, "-c", NO_TORCH, "experiment", "report", "--results",
+                           str(results)], capture_output=True, text=True, timeout=300,
+                          check=False)
+
+
+def test_report_rebuilds_the_imitation_section_without_torch(tmp_path):
+    """The saved imitation rows are a table, not a training run: no torch needed to print it."""
+    saved = json.loads((DOCS / "imitation.json").read_text())
+    (tmp_path / "imitation.json").write_text(json.dumps(saved))
+    (tmp_path / "ablation.json").write_text((DOCS / "ablation.json").read_text())
+    run = _report_without_torch(tmp_path)
+    assert run.returncode == 0, run.stderr
+    task = saved["rows"][0]
+    assert f"| {task['task']}, {task['robot']} | on |" in run.stdout
+    assert "| `ablation` (Table I) |" in run.stdout
+
+
+def test_a_corrupt_imitation_file_is_one_line_naming_it(tmp_path):
+    (tmp_path / "imitation.json").write_text('{"rows": [')  # cut short, as by a full disk
+    (tmp_path / "ablation.json").write_text((DOCS / "ablation.json").read_text())
+    run = _report_without_torch(tmp_path)
+    assert run.returncode == 2, run.stderr
+    assert "Traceback" not in run.stderr
+    assert "imitation.json is not a saved imitation result" in run.stderr
+    assert "git checkout" in run.stderr

@@ -19,7 +19,8 @@ torch = pytest.importorskip("torch")
 from conftest import acef_cli  # noqa: E402
 
 from acef.errors import InputError  # noqa: E402
-from acef.experiments.imitation import run_imitation_experiment, save_results  # noqa: E402
+from acef.experiments.imitation import run_imitation_experiment  # noqa: E402
+from acef.experiments.imitation_results import save_results  # noqa: E402
 from acef.experiments.report import update_readme  # noqa: E402
 from acef.learn.act import ACT, TemporalEnsembler, act_loss, tiny_config  # noqa: E402
 from acef.learn.data import DemoDataset, resize_images  # noqa: E402

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+from pathlib import Path
 
 from acef.cli.options import add_json, add_robot, given, print_json
 from acef.experiments import DEFAULT_TRIALS, PAPER_TRIALS
@@ -67,7 +68,8 @@ def _experiment(args: argparse.Namespace) -> int:
         from acef.cli.learn import learn_package
 
         learn_package()  # one clear message if torch is missing
-        from acef.experiments.imitation import run_imitation_experiment, wall_line
+        from acef.experiments.imitation import run_imitation_experiment
+        from acef.experiments.imitation_results import wall_line
 
         tasks = tuple(t for t in args.tasks.split(",") if t)
         result = run_imitation_experiment(
@@ -113,37 +115,36 @@ def _experiment(args: argparse.Namespace) -> int:
 def _save_imitation(result: dict, folder: str, readme: str | None) -> None:
     import sys
 
-    from acef.experiments.imitation import save_results
-    from acef.experiments.report import update_readme
+    from acef.experiments.imitation_results import save_results
 
-    paths = save_results(result, folder)
-    for path in paths:
-        print(f"wrote {path}", file=sys.stderr)
+    json_file, markdown = save_results(result, folder)
+    print(f"wrote {json_file}\nwrote {markdown}", file=sys.stderr)
     if readme:
-        update_readme(readme, paths[1].read_text("utf-8").rstrip("\n"), section="imitation")
+        _put_imitation_section(markdown, readme)
         print(f"updated {readme}", file=sys.stderr)
 
 
-def _report(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _put_imitation_section(markdown: Path, readme: str) -> None:
+    from acef.experiments.report import update_readme
 
+    update_readme(readme, markdown.read_text("utf-8").rstrip("\n"), section="imitation")
+
+
+def _report(args: argparse.Namespace) -> int:
     from acef.errors import InputError
+    from acef.experiments.imitation_results import write_markdown
     from acef.experiments.report import load, readme_table, update_readme
 
     if not args.results:
         raise InputError("acef experiment report needs --results DIR (where the runs were "
                          "saved with e.g. `acef experiment stacking --results DIR`)")
     table = readme_table(load(args.results), args.results)
-    section = None
-    if (Path(args.results) / "imitation.json").is_file():  # its own section (needs torch)
-        from acef.experiments.imitation import write_markdown
-
-        section = write_markdown(args.results).read_text("utf-8")
+    markdown = write_markdown(args.results)  # the imitation section, where it was saved
     if args.readme:
         update_readme(args.readme, table)
-        if section is not None:
-            update_readme(args.readme, section.rstrip("\n"), section="imitation")
+        if markdown is not None:
+            _put_imitation_section(markdown, args.readme)
         print(f"updated {args.readme}")
     else:
-        print(table if section is None else f"{table}\n\n{section}")
+        print(table if markdown is None else f"{table}\n\n{markdown.read_text('utf-8')}")
     return 0

@@ -6,7 +6,7 @@ its 95 % interval, the paper's figure as a marker). `readme_table` reads those J
 back and writes the README's summary table, so no figure in the README is ever typed;
 `update_readme` puts it between the README's `<!-- experiments:begin -->` and
 `<!-- experiments:end -->` markers (the imitation experiment, which trains policies, has a
-section of its own: `acef.experiments.imitation.save_results`).
+section of its own: `acef.experiments.imitation_results.save_results`).
 """
 
 from __future__ import annotations
