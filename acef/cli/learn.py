@@ -30,8 +30,10 @@ def register(verbs: argparse._SubParsersAction) -> None:
     train.add_argument("--resume", action="store_true",
                        help="continue the checkpoint at --out exactly")
     train.add_argument("--log-every", type=int, default=100)
-    train.add_argument("--threads", type=int)
-    train.add_argument("--device", default="cpu")
+    train.add_argument("--threads", type=int,
+                       help="torch's intra-op threads (default: torch's own, one per core; "
+                            "1 is often faster for the cpu config on a shared machine)")
+    train.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
     train.set_defaults(run=_train)
 
     evaluate = verbs.add_parser(
