@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -197,3 +198,14 @@ def test_a_corrupt_imitation_file_is_one_line_naming_it(tmp_path):
     assert "Traceback" not in run.stderr
     assert "imitation.json is not a saved imitation result" in run.stderr
     assert "git checkout" in run.stderr
+
+
+def test_the_imitation_console_table_keeps_its_columns_apart():
+    """Intervals are wider than any fixed column: each cell stays its own column."""
+    from acef.experiments.imitation_results import format_table
+
+    rows = json.loads((DOCS / "imitation.json").read_text())["rows"]
+    lines = format_table(rows).splitlines()
+    body = [re.split(r"\s{2,}", line.strip()) for line in lines[2:]]
+    assert [len(cells) for cells in body] == [7] * len(rows)
+    assert [cells[:3] for cells in body] == [[r["task"], r["robot"], r["arm"]] for r in rows]

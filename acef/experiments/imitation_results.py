@@ -49,30 +49,32 @@ def _seconds(interval: dict[str, Any] | None) -> str:
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
-    """Ours (95 % intervals) beside the paper's Table III, one line per task and arm."""
-    widths = (7, 7, 9, 26, 26, 26, 26)
-    head = ["task", "robot", "arm", "collect %", "demo time s", "full %", "partial % (failed)"]
-
-    def line(cells: list[str]) -> str:
-        return "".join(c.ljust(w) if i < 3 else c.rjust(w)
-                       for i, (c, w) in enumerate(zip(cells, widths, strict=True)))
-
-    lines = [line(head), line(["", "", "", *["ours / paper"] * 4])]
+    """Ours (95 % intervals) beside the paper's Table III, one line per task and arm; columns
+    as wide as their widest cell, two spaces apart, then what was not run or trained."""
+    table = [["task", "robot", "arm", "collect %", "demo time s", "full %",
+              "partial % (failed)"], ["", "", "", *["ours / paper"] * 4]]
+    after = ["", ""]
     for r in rows:
         p = r["paper"]
         cells = [r["task"], r["robot"], r["arm"]]
         if "collect" not in r:
-            lines.append(line(cells + [""] * 4) + f"  not run: {r['skipped']}")
+            table.append(cells + [""] * 4)
+            after.append(f"not run: {r['skipped']}")
             continue
         cells += [f"{_pct(r['collect'])} / {_paper(p['collect'])}",
                   f"{_seconds(r['time'])} / {p['time'][0]:.1f}±{p['time'][1]:.1f}"]
         if r.get("skipped"):
-            lines.append(line(cells + ["", ""]) + f"  {r['skipped']}")
+            table.append(cells + ["", ""])
+            after.append(r["skipped"])
             continue
-        cells += [f"{_pct(r['full'])} / {_paper(p['full'])}",
-                  f"{_pct(r['partial'])} / {_paper(p['partial'])}"]
-        lines.append(line(cells))
-    return "\n".join(lines)
+        table.append(cells + [f"{_pct(r['full'])} / {_paper(p['full'])}",
+                              f"{_pct(r['partial'])} / {_paper(p['partial'])}"])
+        after.append("")
+    widths = [max(len(line[i]) for line in table) for i in range(len(table[0]))]
+    return "\n".join(
+        "  ".join(c.ljust(w) if i < 3 else c.rjust(w)
+                  for i, (c, w) in enumerate(zip(cells, widths, strict=True)))
+        + (f"  {note}" if note else "") for cells, note in zip(table, after, strict=True))
 
 
 def compare(rows: list[dict[str, Any]], seed: int = 0) -> list[str]:
