@@ -82,6 +82,14 @@ def _tick(args: argparse.Namespace) -> int:
     return 0
 
 
+def _stalls(args: argparse.Namespace) -> int:
+    from acef.teleop.stalls import format_stalls, measure_stalls
+
+    result = measure_stalls(args.seconds)
+    print_json(result) if args.json else print(format_stalls(result))
+    return 0
+
+
 def _link(args: argparse.Namespace) -> int:
     from acef.sim.link_bench import format_link_bench, run_link_bench
 
@@ -180,4 +188,6 @@ BENCHES: dict[str, tuple[str, Callable[[argparse.Namespace], int]]] = {
                  "the parameter study)", _feedback),
     "link": ("the leader-robot link on loopback: round trip, rate, cue onset vs in-process",
              _link),
+    "stalls": ("how often this machine stalls a busy thread on the loop's CPU: the floor "
+               "under missed deadlines", _stalls),
 }

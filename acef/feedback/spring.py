@@ -87,16 +87,16 @@ class VirtualSpring:
         """One tick: follower error and speed (robot frame) → force at the leader tip."""
         c = self.config
         delta = ee_target - ee_current
-        speed = math.sqrt(float(ee_velocity @ ee_velocity))
+        speed = math.sqrt(ee_velocity.dot(ee_velocity))
         decay = math.exp(-dt / c.speed_hold_s) if c.speed_hold_s > 0 else 0.0
         self.held_speed = max(speed, self.held_speed * decay)
         factor = feedback_factor(
-            math.sqrt(float(delta @ delta)), self.held_speed, c.alpha, c.v_ref, self._term
+            math.sqrt(delta.dot(delta)), self.held_speed, c.alpha, c.v_ref, self._term
         )
         virtual = tip - c.offset_scale * self.workspace.vector_to_leader(delta)
         engage = min(factor, 1.0)
         force = c.stiffness * engage * (virtual - tip) - c.damping * engage * tip_velocity
-        norm = math.sqrt(float(force @ force))
+        norm = math.sqrt(force.dot(force))
         if norm > c.max_force:
             force *= c.max_force / norm
         if not c.enabled:

@@ -64,9 +64,9 @@ class BoundedIK:
             errors.append(e)
             mu += m
         W = np.concatenate(weighted)
-        H = W.T @ W
+        H = W.T.dot(W)
         H.flat[:: self.nv + 1] += mu
-        c = -(np.concatenate(errors) @ W)
+        c = -np.concatenate(errors).dot(W)
         lower, upper = self._bounds(configuration.q, dt)
         rows = [r for r in (limit.compute_qp_inequalities(configuration, dt)
                             for limit in self.others) if not r.inactive]

@@ -145,8 +145,8 @@ class AugmentedIK:
 
     def step(self, position: np.ndarray, quat_wxyz: np.ndarray, dt: float) -> np.ndarray:
         """One IK step towards the TCP pose (base frame); returns the new arm joint angles."""
-        square = float(quat_wxyz @ quat_wxyz)
-        if not math.isfinite(square + float(position @ position)):
+        square = float(quat_wxyz.dot(quat_wxyz))
+        if not math.isfinite(square + float(position.dot(position))):
             raise ValueError(f"IK target must be finite, got {position} / {quat_wxyz}")
         if square < 1e-18:
             raise ValueError("IK target orientation is a zero quaternion")

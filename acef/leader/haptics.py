@@ -37,7 +37,7 @@ class HapticRenderer:
         qd = np.asarray(qd, dtype=float)
         moving = np.sign(qd) * np.maximum(np.abs(qd) - self.friction_deadband, 0.0)
         tau = (
-            jacobian.T @ tip_force
+            jacobian.T.dot(tip_force)
             + self.arm.gravity_torque(q)
             + self.friction_compensation * self.arm.friction_torque(moving)
         )

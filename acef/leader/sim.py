@@ -52,7 +52,7 @@ class SimulatedLeader:
         """Advance one physics step under motor torques (N·m) and a force (N) on the handle."""
         m, d = self.model, self.data
         tau = self.arm.clip_torque(tau_motor)
-        if not math.isfinite(float(tau @ tau)):
+        if not math.isfinite(tau.dot(tau)):
             raise ValueError(f"non-finite motor torque {tau.tolist()}: the caller must refuse it")
         d.ctrl[:] = tau
         d.qfrc_applied[:] = -self.arm.friction_torque(d.qvel)

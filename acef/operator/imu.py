@@ -35,7 +35,7 @@ class SimulatedImu:
     def orientation(self) -> np.ndarray:
         rotvec = self._rng.normal(0.0, self.noise_rad, 3)
         rotvec[2] += self.yaw_drift * self._clock()
-        angle = math.sqrt(float(rotvec @ rotvec))
+        angle = math.sqrt(rotvec.dot(rotvec))
         if angle < 1e-12:
             return np.asarray(self._true(), dtype=float).copy()
         mujoco.mju_axisAngle2Quat(self._error, rotvec / angle, angle)

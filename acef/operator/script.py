@@ -7,6 +7,7 @@ time stops advancing (the hand holds), as a person stops pushing against resista
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,27 +35,28 @@ class HandScript:
             raise ValueError("every script segment needs a positive duration")
         self.start = np.asarray(start, dtype=float)
         self.segments = segments
-        self.ends = np.cumsum([seg.duration for seg in segments])
-        self.duration = float(self.ends[-1]) if segments else 0.0
+        # floats, not numpy scalars: `sample` runs every physics step and bisects them
+        self.ends = np.cumsum([seg.duration for seg in segments]).tolist()
+        self._begins = [0.0, *self.ends[:-1]]
+        self._waypoints = [self.start, *(np.asarray(seg.target, dtype=float) for seg in segments)]
+        self.duration = self.ends[-1] if segments else 0.0
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, str]:
         """Hand position and velocity at script time t, and the current segment's label."""
-        previous = self.start
-        begin = 0.0
-        for seg, end in zip(self.segments, self.ends, strict=True):
-            if t < end:
-                s, ds = min_jerk((t - begin) / seg.duration)
-                delta = seg.target - previous
-                return previous + s * delta, ds * delta / seg.duration, seg.label
-            previous, begin = seg.target, end
-        return previous.copy(), np.zeros(3), self.segments[-1].label if self.segments else ""
+        i = bisect.bisect_right(self.ends, t)  # the segment under way: the first to end after t
+        if i == len(self.segments):
+            label = self.segments[-1].label if self.segments else ""
+            return self._waypoints[-1].copy(), np.zeros(3), label
+        seg, previous = self.segments[i], self._waypoints[i]
+        s, ds = min_jerk((t - self._begins[i]) / seg.duration)
+        delta = self._waypoints[i + 1] - previous
+        return previous + s * delta, ds * delta / seg.duration, seg.label
 
     def grip_at(self, t: float) -> float:
         """Trigger travel at script time t: the grip of the segment under way."""
-        for seg, end in zip(self.segments, self.ends, strict=True):
-            if t < end:
-                return seg.grip
-        return self.segments[-1].grip if self.segments else 0.0
+        if not self.segments:
+            return 0.0
+        return self.segments[min(bisect.bisect_right(self.ends, t), len(self.segments) - 1)].grip
 
 
 class ReactivePause:

@@ -48,7 +48,7 @@ class OrientationMap:
 
 def gripper_command(trigger: float, deadband: float = 0.05) -> float:
     """Trigger travel in [0, 1] → gripper closure in [0, 1], with a small dead band at rest."""
-    if not np.isfinite(trigger):
+    if not math.isfinite(trigger):
         return 0.0
     value = (float(trigger) - deadband) / (1.0 - deadband)
     return min(max(value, 0.0), 1.0)

@@ -148,7 +148,7 @@ class SimFollower:
 
     def tcp_velocity(self) -> np.ndarray:
         mujoco.mj_jacSite(self.model, self.data, self._tcp_jac, None, self.index.tcp_site)
-        return self._tcp_jac @ self.data.qvel
+        return self._tcp_jac.dot(self.data.qvel)
 
     def tcp_quat(self) -> np.ndarray:
         quat = np.empty(4)

@@ -76,10 +76,10 @@ class OpenGripper:
 def _finite(*values: np.ndarray) -> bool:
     """One check for several arrays: a sum of squares is finite only if every entry is (squares
     cannot cancel an infinity, and a NaN spreads). A plain loop: a generator and `sum` cost
-    more than the dot products."""
+    more than the dot products, and `v.dot(v)` half as much as `v @ v` on a 3-vector."""
     total = 0.0
     for v in values:
-        total += v @ v
+        total += v.dot(v)
     return math.isfinite(total)
 
 
@@ -152,7 +152,7 @@ class TeleopLoop:
         t0 = time.perf_counter()
         reading = self.leader.read()
         tip, jacobian = self.arm.fk_jacobian(reading.q)
-        tip_velocity = jacobian @ reading.qd
+        tip_velocity = jacobian.dot(reading.qd)
         t1 = time.perf_counter()
         ee_target = self.clutch.target(tip)
         quat_target = self.orientation.target(self.imu.orientation())
