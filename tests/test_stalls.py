@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -60,3 +61,14 @@ def test_bench_stalls_runs_on_the_loops_cpu():
     assert out["readings"] > 1000
     if hasattr(os, "sched_getaffinity") and len(os.sched_getaffinity(0)) >= 2:
         assert out["cpu"] == max(os.sched_getaffinity(0))
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="needs two CPUs to pin")
+def test_busy_helpers_spin_on_the_other_cpus_and_are_gone_after():
+    allowed = os.sched_getaffinity(0)
+    result = measure_stalls(0.2, busy_helpers=True)
+    assert result["cpu"] == max(allowed)
+    assert result["busy_helpers"] == sorted(allowed - {max(allowed)})
+    assert multiprocessing.active_children() == []
+    assert os.sched_getaffinity(0) == allowed  # the caller's CPUs are given back

@@ -35,6 +35,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
                        help="view: how many times each condition runs (interleaved)")
     bench.add_argument("--study", action="store_true",
                        help="feedback: the parameter study (minutes) instead of one evaluation")
+    bench.add_argument("--busy-helpers", action="store_true",
+                       help="stalls: keep every other CPU busy meanwhile, as a renderer does")
     add_json(bench)
     bench.set_defaults(run=lambda args: BENCHES[args.what][1](args))
 
@@ -85,7 +87,7 @@ def _tick(args: argparse.Namespace) -> int:
 def _stalls(args: argparse.Namespace) -> int:
     from acef.teleop.stalls import format_stalls, measure_stalls
 
-    result = measure_stalls(args.seconds)
+    result = measure_stalls(args.seconds, busy_helpers=args.busy_helpers)
     print_json(result) if args.json else print(format_stalls(result))
     return 0
 
