@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -12,6 +14,17 @@ import pytest
 RECORDED_EPISODES = 2
 RECORDED_SEED = 0
 RECORDED_IMAGE = 32
+
+
+def eventually(check: Callable[[], bool], timeout: float = 1.0) -> bool:
+    """Poll `check` until it holds or `timeout` s pass: an emulator applies a packet (a
+    broadcast torque off, which has no reply) a moment after the driver wrote it."""
+    deadline = time.perf_counter() + timeout
+    while not check():
+        if time.perf_counter() > deadline:
+            return False
+        time.sleep(0.0005)
+    return True
 
 
 def acef_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:

@@ -10,11 +10,10 @@ import json
 import os
 import re
 import shlex
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from conftest import eventually
 
 from acef.devices import doctor
 from acef.devices.calibration import LeaderCalibration
@@ -25,16 +24,6 @@ from acef.devices.leader_plant import LeaderPlant
 from acef.leader import LeaderArm
 
 
-def _eventually(check: Callable[[], bool], timeout: float = 0.5) -> bool:
-    """The emulator applies the torque-off packet a moment after the driver sent it."""
-    deadline = time.perf_counter() + timeout
-    while not check():
-        if time.perf_counter() > deadline:
-            return False
-        time.sleep(0.001)
-    return True
-
-
 def _by_name(checks: list[doctor.Check]) -> dict[str, doctor.Check]:
     return {c.name: c for c in checks}
 
@@ -43,8 +32,8 @@ def test_doctor_on_an_emulated_leader_reports_motors_and_loop_rate(tmp_path: Pat
     with DynamixelEmulator((1, 2, 3), LeaderPlant()) as emu:
         checks = doctor.run_doctor(emu.port, render=False, rate_seconds=0.3,
                                    calibration_path=tmp_path / "none.json")
-        limp = _eventually(lambda: [emu.register(i, "torque_enable") for i in (1, 2, 3)]
-                           == [0, 0, 0])
+        limp = eventually(lambda: [emu.register(i, "torque_enable") for i in (1, 2, 3)]
+                           == [0, 0, 0], timeout=0.5)
     c = _by_name(checks)
     for name in ("python", "mujoco", "mink", "dynamixel-sdk"):
         assert c[name].status == "ok", c[name]

@@ -5,11 +5,12 @@ from __future__ import annotations
 import os
 import signal
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import eventually
 
 from acef.devices.dynamixel.bus import (
     USB_SERIAL_SYSFS_ENV,
@@ -44,16 +45,6 @@ def _torque(emu: DynamixelEmulator) -> list[int]:
     return [emu.register(i, "torque_enable") for i in IDS]
 
 
-def _eventually(check: Callable[[], bool], timeout: float = 0.05) -> bool:
-    """The emulator applies a packet a moment after the driver wrote it: poll briefly."""
-    deadline = time.perf_counter() + timeout
-    while not check():
-        if time.perf_counter() > deadline:
-            return False
-        time.sleep(0.0005)
-    return True
-
-
 def _run_until_fault(bus: DynamixelBus, timeout: float = 1.0) -> tuple[BusFault, float]:
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < timeout:
@@ -67,7 +58,7 @@ def _run_until_fault(bus: DynamixelBus, timeout: float = 1.0) -> tuple[BusFault,
 
 def _off_within(emu: DynamixelEmulator, ids: tuple[int, ...], t0: float) -> float:
     """Seconds from ``t0`` until every motor in ``ids`` reports Torque Enable 0."""
-    assert _eventually(lambda: all(emu.register(i, "torque_enable") == 0 for i in ids))
+    assert eventually(lambda: all(emu.register(i, "torque_enable") == 0 for i in ids), timeout=0.05)
     return time.perf_counter() - t0
 
 
@@ -255,11 +246,11 @@ def test_exit_paths_turn_torque_off(emu: DynamixelEmulator) -> None:
     with DynamixelBus(emu.port, IDS, install_signal_handlers=False) as bus:
         bus.configure()
         assert _torque(emu) == [1, 1, 1]
-    assert _eventually(lambda: _torque(emu) == [0, 0, 0])  # context manager
+    assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.05)  # context manager
     with pytest.raises(RuntimeError, match="boom"), DynamixelBus(emu.port, IDS) as bus:
         bus.configure()
         raise RuntimeError("boom")
-    assert _eventually(lambda: _torque(emu) == [0, 0, 0])  # exception inside the block
+    assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.05)  # exception inside the block
 
 
 def test_sigterm_turns_torque_off_and_chains(emu: DynamixelEmulator) -> None:
@@ -273,7 +264,7 @@ def test_sigterm_turns_torque_off_and_chains(emu: DynamixelEmulator) -> None:
         with DynamixelBus(emu.port, IDS) as bus:
             bus.configure()
             os.kill(os.getpid(), signal.SIGTERM)
-            assert _eventually(lambda: _torque(emu) == [0, 0, 0]) and not bus.armed
+            assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.05) and not bus.armed
             assert seen == [signal.SIGTERM]  # the handler that was there before still ran
         assert signal.getsignal(signal.SIGTERM) is handler  # restored on close
     finally:
@@ -310,7 +301,7 @@ def test_host_pause_trips_the_watchdog_and_the_next_tick_says_so(
     assert "rearm deliberately" in message
     silent_ms = float(message.split("silent for ")[1].split(" ms")[0])
     assert silent_ms >= 110
-    assert not bus.armed and _eventually(lambda: _torque(emu) == [0, 0, 0])
+    assert not bus.armed and eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.05)
     with pytest.raises(BusFault, match="not armed"):  # no automatic re-arm
         bus.write_currents([0.1, 0.1, 0.1])
     bus.rearm()

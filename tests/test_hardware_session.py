@@ -20,6 +20,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 import pytest
+from conftest import eventually
 
 from acef.devices.calibration import LeaderCalibration
 from acef.devices.dynamixel import DynamixelEmulator
@@ -63,16 +64,6 @@ def leader(tmp_path: Path) -> Iterator[tuple[DynamixelEmulator, Path]]:
 
 def _torque(emulator: DynamixelEmulator) -> list[int]:
     return [emulator.register(i, "torque_enable") for i in IDS]
-
-
-def _eventually(check: Callable[[], bool], timeout: float = 1.0) -> bool:
-    """The emulator applies a packet a moment after the driver sent it."""
-    deadline = time.perf_counter() + timeout
-    while not check():
-        if time.perf_counter() > deadline:
-            return False
-        time.sleep(0.002)
-    return True
 
 
 def _slow_usb(tmp_path: Path, port: str, latency_ms: int) -> tuple[dict[str, str], Path]:
@@ -121,7 +112,7 @@ def test_teleop_refuses_a_slow_usb_adapter_unless_accepted(tmp_path, leader) -> 
     assert "USB latency timer is 16 ms" in accepted.stderr  # the warning
     assert "150 ticks" in accepted.stdout, accepted.stdout  # 0.3 s at 500 Hz
     assert emulator.packets_received > 150
-    assert _eventually(lambda: _torque(emulator) == [0, 0, 0])
+    assert eventually(lambda: _torque(emulator) == [0, 0, 0])
 
 
 def test_record_refuses_a_slow_usb_adapter(tmp_path, leader) -> None:
@@ -159,7 +150,7 @@ def test_session_arms_the_leader_after_a_slow_imu(kind: str, leader) -> None:
     assert ticks.startswith("200 ticks in ") and ticks.endswith("stopped by time")  # 0.4 s
     assert "deadline" in loop, loop
     assert any(line.split()[0] == "ik" for line in stages), stages
-    assert _eventually(lambda: _torque(emulator) == [0, 0, 0])
+    assert eventually(lambda: _torque(emulator) == [0, 0, 0])
 
 
 def test_a_stale_imu_mid_session_stops_it_with_torque_off(leader) -> None:
@@ -171,7 +162,7 @@ def test_a_stale_imu_mid_session_stops_it_with_torque_off(leader) -> None:
             done = threading.Event()
 
             def pause_once_armed() -> None:
-                if _eventually(lambda: done.is_set() or _torque(emulator) == [1, 1, 1], 120.0):
+                if eventually(lambda: done.is_set() or _torque(emulator) == [1, 1, 1], 120.0):
                     time.sleep(0.2)  # ticking by now
                     imu.pause()
 
@@ -186,4 +177,4 @@ def test_a_stale_imu_mid_session_stops_it_with_torque_off(leader) -> None:
     *_, error, torque = run.stderr.splitlines()  # after any late-tick warnings: the error
     assert error.startswith(f"acef teleop: {kind} IMU on {imu.port}: last valid sample "), error
     assert torque == "leader torque is off; the follower holds."
-    assert _eventually(lambda: _torque(emulator) == [0, 0, 0])
+    assert eventually(lambda: _torque(emulator) == [0, 0, 0])

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import eventually
 
 from acef.devices.calibration import (
     CalibrationMismatchError,
@@ -65,16 +66,6 @@ def _leader(emu: DynamixelEmulator, cal: LeaderCalibration | None = None) -> Dyn
 
 def _torque(emu: DynamixelEmulator) -> list[int]:
     return [emu.register(i, "torque_enable") for i in IDS]
-
-
-def _eventually(check: Callable[[], bool], timeout: float = 0.2) -> bool:
-    """The emulator applies a packet a moment after the driver sent it."""
-    deadline = time.perf_counter() + timeout
-    while not check():
-        if time.perf_counter() > deadline:
-            return False
-        time.sleep(0.001)
-    return True
 
 
 def _run(leader: DynamixelLeader, torque: Callable[[np.ndarray], np.ndarray],
@@ -163,35 +154,35 @@ def test_command_torque_is_clipped_and_mapped_to_motor_current(emu: DynamixelEmu
         arm = leader.arm
         expected = np.array(DIRECTIONS) * arm.torque_to_current(
             [arm.torque_limit, -0.2, 0.1])
-        assert _eventually(lambda: np.allclose(plant.currents(), expected, atol=3e-3))
+        assert eventually(lambda: np.allclose(plant.currents(), expected, atol=3e-3), timeout=0.2)
 
 
 def test_a_non_finite_torque_puts_the_motors_torque_off(emu: DynamixelEmulator) -> None:
     with _leader(emu) as leader:
         leader.command_torque(np.array([0.0, 0.1, 0.1]))
-        assert _eventually(lambda: _torque(emu) == [1, 1, 1])
+        assert eventually(lambda: _torque(emu) == [1, 1, 1], timeout=0.2)
         with pytest.raises(NonFiniteError, match="leader torque"):
             leader.command_torque(np.array([0.0, np.nan, 0.1]))
         # the torque-off sync write has no status reply: the emulator applies it on its thread
-        assert _eventually(lambda: _torque(emu) == [0, 0, 0])
+        assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.2)
         assert not leader.armed
 
 
 def test_safe_stop_turns_torque_off(emu: DynamixelEmulator) -> None:
     with _leader(emu) as leader:
         leader.command_torque(np.array([0.0, 0.1, 0.1]))
-        assert _eventually(lambda: _torque(emu) == [1, 1, 1])
+        assert eventually(lambda: _torque(emu) == [1, 1, 1], timeout=0.2)
         leader.safe_stop()
-        assert _eventually(lambda: _torque(emu) == [0, 0, 0])
+        assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.2)
         leader.read()  # reading stays possible after a stop
 
 
 def test_leaving_the_context_turns_torque_off_even_on_error(emu: DynamixelEmulator) -> None:
     with pytest.raises(ZeroDivisionError), _leader(emu) as leader:
         leader.command_torque(np.array([0.0, 0.1, 0.1]))
-        assert _eventually(lambda: _torque(emu) == [1, 1, 1])
+        assert eventually(lambda: _torque(emu) == [1, 1, 1], timeout=0.2)
         _ = 1 / 0
-    assert _eventually(lambda: _torque(emu) == [0, 0, 0])
+    assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.2)
 
 
 # ----------------------------------------------------------------------------- refusals

@@ -7,6 +7,7 @@ import signal
 import threading
 
 import numpy as np
+from conftest import eventually
 
 from acef.devices.calibration import LeaderCalibration
 from acef.devices.dynamixel import DynamixelEmulator
@@ -53,7 +54,8 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
         finally:  # a session that stopped early must not leave signals for the test runner
             for timer in timers:
                 timer.cancel()
-        torque = [emulator.register(i, "torque_enable") for i in (1, 2, 3)]
+        limp = eventually(lambda: [emulator.register(i, "torque_enable")
+                                   for i in (1, 2, 3)] == [0, 0, 0])
     names = [name for name, _ in events]
     assert names[:1] == ["ready"]
     assert names.count("begin") == 3 and names.count("discard") == 1
@@ -65,7 +67,7 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
     assert 5 <= frames <= 25  # ≈ 1 s at 20 Hz; the renderer may drop some, never stalls
     assert episode["attrs"]["leader"] == port
     assert episode["frames"]["camera/agentview"].shape[1:] == (64, 64, 3)
-    assert torque == [0, 0, 0]
+    assert limp
     # graded by the task: a hand resting on the handle lifts nothing, and says so
     poses = []
     for k in (0, 1):

@@ -12,6 +12,7 @@ import subprocess
 import sys
 
 import numpy as np
+from conftest import eventually
 
 from acef.devices.calibration import LeaderCalibration
 from acef.devices.dynamixel import DynamixelEmulator
@@ -90,10 +91,12 @@ def test_emulated_hardware_path_gives_the_same_contact_cue(tmp_path):
                                    Clutch(workspace))
         emulated = _felt_in_hold(loop, operator, workspace, duration)
         loop.stop()
-        torque_enable = [emulator.register(i, "torque_enable") for i in (1, 2, 3)]
+        # the torque off is a broadcast without a reply: the emulator applies it a moment later
+        limp = eventually(lambda: [emulator.register(i, "torque_enable")
+                                   for i in (1, 2, 3)] == [0, 0, 0])
     assert pure[2] > 0.5, pure
     assert abs(emulated[2] - pure[2]) < 0.2 * pure[2], (emulated, pure)
-    assert torque_enable == [0, 0, 0]
+    assert limp
 
 
 def test_teleop_cli_sim_and_missing_calibration():
