@@ -16,6 +16,11 @@ RECORDED_SEED = 0
 RECORDED_IMAGE = 32
 
 
+def torque_enables(emulator, ids: tuple[int, ...] = (1, 2, 3)) -> list[int]:
+    """Each emulated motor's Torque Enable register (a `DynamixelEmulator`)."""
+    return [emulator.register(i, "torque_enable") for i in ids]
+
+
 def eventually(check: Callable[[], bool], timeout: float = 1.0) -> bool:
     """Poll `check` until it holds or `timeout` s pass: an emulator applies a packet (a
     broadcast torque off, which has no reply) a moment after the driver wrote it."""

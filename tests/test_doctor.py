@@ -13,7 +13,7 @@ import shlex
 from pathlib import Path
 
 import pytest
-from conftest import eventually
+from conftest import eventually, torque_enables
 
 from acef.devices import doctor
 from acef.devices.calibration import LeaderCalibration
@@ -32,8 +32,7 @@ def test_doctor_on_an_emulated_leader_reports_motors_and_loop_rate(tmp_path: Pat
     with DynamixelEmulator((1, 2, 3), LeaderPlant()) as emu:
         checks = doctor.run_doctor(emu.port, render=False, rate_seconds=0.3,
                                    calibration_path=tmp_path / "none.json")
-        limp = eventually(lambda: [emu.register(i, "torque_enable") for i in (1, 2, 3)]
-                           == [0, 0, 0], timeout=0.5)
+        limp = eventually(lambda: torque_enables(emu) == [0, 0, 0], timeout=0.5)
     c = _by_name(checks)
     for name in ("python", "mujoco", "mink", "dynamixel-sdk"):
         assert c[name].status == "ok", c[name]

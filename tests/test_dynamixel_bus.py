@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import eventually
+from conftest import eventually, torque_enables
 
 from acef.devices.dynamixel.bus import (
     USB_SERIAL_SYSFS_ENV,
@@ -39,10 +39,6 @@ def bus(emu: DynamixelEmulator) -> Iterator[DynamixelBus]:
     with DynamixelBus(emu.port, IDS, watchdog_ms=40, install_signal_handlers=False) as b:
         b.configure()
         yield b
-
-
-def _torque(emu: DynamixelEmulator) -> list[int]:
-    return [emu.register(i, "torque_enable") for i in IDS]
 
 
 def _run_until_fault(bus: DynamixelBus, timeout: float = 1.0) -> tuple[BusFault, float]:
@@ -131,11 +127,11 @@ def test_disappearing_motor_faults_and_stays_disarmed(emu: DynamixelEmulator,
     emu.reconnect(2)
     bus.read_state()  # communication is back ...
     time.sleep(0.01)
-    assert not bus.armed and _torque(emu)[0] == 0  # ... but nothing re-armed by itself
+    assert not bus.armed and torque_enables(emu)[0] == 0  # ... but nothing re-armed by itself
     with pytest.raises(BusFault):
         bus.write_currents([0.1, 0.1, 0.1])
     bus.rearm()
-    assert bus.armed and _torque(emu) == [1, 1, 1]
+    assert bus.armed and torque_enables(emu) == [1, 1, 1]
     assert emu.register(2, "bus_watchdog") == 2  # the watchdog error was cleared
     bus.write_currents([0.1, 0.1, 0.1])
     bus.read_state()
@@ -152,7 +148,7 @@ def test_lost_replies_fault_with_torque_off(emu: DynamixelEmulator, bus: Dynamix
         bus.rearm()
     emu.faults.drop_reply_p = 0.0
     bus.rearm()
-    assert _torque(emu) == [1, 1, 1]
+    assert torque_enables(emu) == [1, 1, 1]
 
 
 def test_silent_bus_faults_and_the_watchdog_stops_the_motors(emu: DynamixelEmulator,
@@ -245,12 +241,13 @@ def test_a_slow_latency_timer_is_refused_or_warned_about(
 def test_exit_paths_turn_torque_off(emu: DynamixelEmulator) -> None:
     with DynamixelBus(emu.port, IDS, install_signal_handlers=False) as bus:
         bus.configure()
-        assert _torque(emu) == [1, 1, 1]
-    assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.05)  # context manager
+        assert torque_enables(emu) == [1, 1, 1]
+    assert eventually(lambda: torque_enables(emu) == [0, 0, 0], timeout=0.05)  # context manager
     with pytest.raises(RuntimeError, match="boom"), DynamixelBus(emu.port, IDS) as bus:
         bus.configure()
         raise RuntimeError("boom")
-    assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.05)  # exception inside the block
+    # exception inside the block
+    assert eventually(lambda: torque_enables(emu) == [0, 0, 0], timeout=0.05)
 
 
 def test_sigterm_turns_torque_off_and_chains(emu: DynamixelEmulator) -> None:
@@ -264,7 +261,8 @@ def test_sigterm_turns_torque_off_and_chains(emu: DynamixelEmulator) -> None:
         with DynamixelBus(emu.port, IDS) as bus:
             bus.configure()
             os.kill(os.getpid(), signal.SIGTERM)
-            assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.05) and not bus.armed
+            assert eventually(lambda: torque_enables(emu) == [0, 0, 0], timeout=0.05)
+            assert not bus.armed
             assert seen == [signal.SIGTERM]  # the handler that was there before still ran
         assert signal.getsignal(signal.SIGTERM) is handler  # restored on close
     finally:
@@ -301,7 +299,7 @@ def test_host_pause_trips_the_watchdog_and_the_next_tick_says_so(
     assert "rearm deliberately" in message
     silent_ms = float(message.split("silent for ")[1].split(" ms")[0])
     assert silent_ms >= 110
-    assert not bus.armed and eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.05)
+    assert not bus.armed and eventually(lambda: torque_enables(emu) == [0, 0, 0], timeout=0.05)
     with pytest.raises(BusFault, match="not armed"):  # no automatic re-arm
         bus.write_currents([0.1, 0.1, 0.1])
     bus.rearm()

@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 import pytest
-from conftest import eventually
+from conftest import eventually, torque_enables
 
 from acef.devices.calibration import LeaderCalibration
 from acef.devices.dynamixel import DynamixelEmulator
@@ -62,10 +62,6 @@ def leader(tmp_path: Path) -> Iterator[tuple[DynamixelEmulator, Path]]:
         yield emulator, path
 
 
-def _torque(emulator: DynamixelEmulator) -> list[int]:
-    return [emulator.register(i, "torque_enable") for i in IDS]
-
-
 def _slow_usb(tmp_path: Path, port: str, latency_ms: int) -> tuple[dict[str, str], Path]:
     """An environment whose sysfs says the adapter behind `port` has this latency timer."""
     root = tmp_path / "usb-serial"
@@ -105,14 +101,14 @@ def test_teleop_refuses_a_slow_usb_adapter_unless_accepted(tmp_path, leader) -> 
     assert f"`echo 1 | sudo tee {timer}`" in lines[0], lines
     assert lines[1:] == ["leader torque is off; the follower holds."], lines
     assert emulator.packets_received == 0  # refused before a byte went out on the bus
-    assert _torque(emulator) == [0, 0, 0]
+    assert torque_enables(emulator) == [0, 0, 0]
 
     accepted, _ = _unless_starved(lambda: (_acef(*args, "--accept-slow-usb", env=env), None))
     assert accepted.returncode == 0, accepted.stderr
     assert "USB latency timer is 16 ms" in accepted.stderr  # the warning
     assert "150 ticks" in accepted.stdout, accepted.stdout  # 0.3 s at 500 Hz
     assert emulator.packets_received > 150
-    assert eventually(lambda: _torque(emulator) == [0, 0, 0])
+    assert eventually(lambda: torque_enables(emulator) == [0, 0, 0])
 
 
 def test_record_refuses_a_slow_usb_adapter(tmp_path, leader) -> None:
@@ -150,7 +146,7 @@ def test_session_arms_the_leader_after_a_slow_imu(kind: str, leader) -> None:
     assert ticks.startswith("200 ticks in ") and ticks.endswith("stopped by time")  # 0.4 s
     assert "deadline" in loop, loop
     assert any(line.split()[0] == "ik" for line in stages), stages
-    assert eventually(lambda: _torque(emulator) == [0, 0, 0])
+    assert eventually(lambda: torque_enables(emulator) == [0, 0, 0])
 
 
 def test_a_stale_imu_mid_session_stops_it_with_torque_off(leader) -> None:
@@ -162,7 +158,10 @@ def test_a_stale_imu_mid_session_stops_it_with_torque_off(leader) -> None:
             done = threading.Event()
 
             def pause_once_armed() -> None:
-                if eventually(lambda: done.is_set() or _torque(emulator) == [1, 1, 1], 120.0):
+                def armed() -> bool:
+                    return done.is_set() or torque_enables(emulator) == [1, 1, 1]
+
+                if eventually(armed, 120.0):
                     time.sleep(0.2)  # ticking by now
                     imu.pause()
 
@@ -177,4 +176,4 @@ def test_a_stale_imu_mid_session_stops_it_with_torque_off(leader) -> None:
     *_, error, torque = run.stderr.splitlines()  # after any late-tick warnings: the error
     assert error.startswith(f"acef teleop: {kind} IMU on {imu.port}: last valid sample "), error
     assert torque == "leader torque is off; the follower holds."
-    assert eventually(lambda: _torque(emulator) == [0, 0, 0])
+    assert eventually(lambda: torque_enables(emulator) == [0, 0, 0])

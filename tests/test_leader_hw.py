@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import eventually
+from conftest import eventually, torque_enables
 
 from acef.devices.calibration import (
     CalibrationMismatchError,
@@ -62,10 +62,6 @@ def emu(plant: LeaderPlant) -> Iterator[DynamixelEmulator]:
 def _leader(emu: DynamixelEmulator, cal: LeaderCalibration | None = None) -> DynamixelLeader:
     bus = DynamixelBus(emu.port, IDS, **BUS)
     return DynamixelLeader(bus, cal or _true_calibration())
-
-
-def _torque(emu: DynamixelEmulator) -> list[int]:
-    return [emu.register(i, "torque_enable") for i in IDS]
 
 
 def _run(leader: DynamixelLeader, torque: Callable[[np.ndarray], np.ndarray],
@@ -160,29 +156,29 @@ def test_command_torque_is_clipped_and_mapped_to_motor_current(emu: DynamixelEmu
 def test_a_non_finite_torque_puts_the_motors_torque_off(emu: DynamixelEmulator) -> None:
     with _leader(emu) as leader:
         leader.command_torque(np.array([0.0, 0.1, 0.1]))
-        assert eventually(lambda: _torque(emu) == [1, 1, 1], timeout=0.2)
+        assert eventually(lambda: torque_enables(emu) == [1, 1, 1], timeout=0.2)
         with pytest.raises(NonFiniteError, match="leader torque"):
             leader.command_torque(np.array([0.0, np.nan, 0.1]))
         # the torque-off sync write has no status reply: the emulator applies it on its thread
-        assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.2)
+        assert eventually(lambda: torque_enables(emu) == [0, 0, 0], timeout=0.2)
         assert not leader.armed
 
 
 def test_safe_stop_turns_torque_off(emu: DynamixelEmulator) -> None:
     with _leader(emu) as leader:
         leader.command_torque(np.array([0.0, 0.1, 0.1]))
-        assert eventually(lambda: _torque(emu) == [1, 1, 1], timeout=0.2)
+        assert eventually(lambda: torque_enables(emu) == [1, 1, 1], timeout=0.2)
         leader.safe_stop()
-        assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.2)
+        assert eventually(lambda: torque_enables(emu) == [0, 0, 0], timeout=0.2)
         leader.read()  # reading stays possible after a stop
 
 
 def test_leaving_the_context_turns_torque_off_even_on_error(emu: DynamixelEmulator) -> None:
     with pytest.raises(ZeroDivisionError), _leader(emu) as leader:
         leader.command_torque(np.array([0.0, 0.1, 0.1]))
-        assert eventually(lambda: _torque(emu) == [1, 1, 1], timeout=0.2)
+        assert eventually(lambda: torque_enables(emu) == [1, 1, 1], timeout=0.2)
         _ = 1 / 0
-    assert eventually(lambda: _torque(emu) == [0, 0, 0], timeout=0.2)
+    assert eventually(lambda: torque_enables(emu) == [0, 0, 0], timeout=0.2)
 
 
 # ----------------------------------------------------------------------------- refusals
@@ -205,7 +201,7 @@ def test_refuses_when_the_arm_disagrees_with_the_calibration(emu: DynamixelEmula
     msg = str(info.value)
     assert "leader arm reads q=" in msg and "outside" in msg and "joint(s) [1]" in msg
     assert f"re-run calibration: `acef calibrate leader --port {emu.port}`" in msg
-    assert _torque(emu) == [0, 0, 0]  # refused before torque on
+    assert torque_enables(emu) == [0, 0, 0]  # refused before torque on
 
 
 def test_refuses_a_calibration_of_another_arm_or_other_motors(emu: DynamixelEmulator) -> None:

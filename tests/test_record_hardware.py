@@ -7,7 +7,7 @@ import signal
 import threading
 
 import numpy as np
-from conftest import eventually
+from conftest import eventually, torque_enables
 
 from acef.devices.calibration import LeaderCalibration
 from acef.devices.dynamixel import DynamixelEmulator
@@ -54,8 +54,7 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
         finally:  # a session that stopped early must not leave signals for the test runner
             for timer in timers:
                 timer.cancel()
-        limp = eventually(lambda: [emulator.register(i, "torque_enable")
-                                   for i in (1, 2, 3)] == [0, 0, 0])
+        limp = eventually(lambda: torque_enables(emulator) == [0, 0, 0])
     names = [name for name, _ in events]
     assert names[:1] == ["ready"]
     assert names.count("begin") == 3 and names.count("discard") == 1

@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 import numpy as np
-from conftest import eventually
+from conftest import eventually, torque_enables
 
 from acef.devices.calibration import LeaderCalibration
 from acef.devices.dynamixel import DynamixelEmulator
@@ -92,8 +92,7 @@ def test_emulated_hardware_path_gives_the_same_contact_cue(tmp_path):
         emulated = _felt_in_hold(loop, operator, workspace, duration)
         loop.stop()
         # the torque off is a broadcast without a reply: the emulator applies it a moment later
-        limp = eventually(lambda: [emulator.register(i, "torque_enable")
-                                   for i in (1, 2, 3)] == [0, 0, 0])
+        limp = eventually(lambda: torque_enables(emulator) == [0, 0, 0])
     assert pure[2] > 0.5, pure
     assert abs(emulated[2] - pure[2]) < 0.2 * pure[2], (emulated, pure)
     assert limp
