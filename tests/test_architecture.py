@@ -15,6 +15,8 @@ LAYERS = [
     {"feedback", "devices", "followers"},
     {"teleop", "operator", "inputs", "link"},
     {"sim", "view"},
+    {"emulators"},
+    {"assembly"},
     {"record"},
     {"learn"},
     {"experiments"},

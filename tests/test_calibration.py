@@ -20,9 +20,10 @@ from acef.devices.calibration import (
     default_calibration_path,
     load_calibration,
 )
-from acef.devices.dynamixel import DynamixelBus, DynamixelEmulator
+from acef.devices.dynamixel import DynamixelBus
 from acef.devices.leader_hw import DynamixelLeader
-from acef.devices.leader_plant import LeaderPlant
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.leader_plant import LeaderPlant
 from acef.leader import LeaderArm
 
 IDS = (1, 2, 3)

@@ -145,12 +145,12 @@ def test_experiment_report_needs_saved_results(tmp_path):
 def test_cli_defaults_are_the_librarys():
     """Each option that stands for a library parameter defaults to that parameter's default."""
     pytest.importorskip("torch")
+    from acef.assembly.robot_server import run_robot_server
+    from acef.assembly.session import run_teleop
     from acef.experiments import ablation, collection, dragging, mopping, stacking
     from acef.experiments.imitation import run_imitation_experiment
     from acef.learn import evaluate, train
     from acef.record.session import record_sim
-    from acef.sim.robot_server import run_robot_server
-    from acef.sim.session import run_teleop
 
     def defaults(fn):
         return {k: p.default for k, p in inspect.signature(fn).parameters.items()}

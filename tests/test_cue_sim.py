@@ -9,8 +9,7 @@ import itertools
 import numpy as np
 import pytest
 
-from acef.feedback import FeedbackConfig
-from acef.sim.cue import (
+from acef.assembly.cue import (
     PASSIVITY_TOLERANCE_J,
     CueSetup,
     crossing_duration,
@@ -18,14 +17,15 @@ from acef.sim.cue import (
     run_payloads,
     touch_clearance,
 )
-from acef.sim.runlog import run_scenario
+from acef.assembly.runlog import run_scenario
+from acef.feedback import FeedbackConfig
 
 
 @pytest.fixture(scope="module")
 def pressed():
     """The press-hold-release scenario with acef's defaults: its log and cue report."""
+    from acef.assembly.cue import cue_params, leader_passivity, onset_by_speed
     from acef.metrics.cue import cue_report
-    from acef.sim.cue import cue_params, leader_passivity, onset_by_speed
 
     setup = CueSetup()
     system = setup.build(press_hold_release_plan(clearance=touch_clearance(setup.spec())))

@@ -11,15 +11,15 @@ import json
 import numpy as np
 import pytest
 
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.dexterous import can_lift_trial
+from acef.assembly.trial import run_trial
 from acef.errors import InputError
 from acef.record import DatasetReader
 from acef.record.lerobot import export_lerobot
 from acef.record.session import record_sim
 from acef.robots import get_spec
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
-from acef.sim.dexterous import can_lift_trial
 from acef.sim.tasks.can_lift import CanLift
-from acef.sim.trial import run_trial
 
 
 @pytest.mark.parametrize("seed", [0, 1])

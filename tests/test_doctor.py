@@ -17,10 +17,10 @@ from conftest import eventually, torque_enables
 
 from acef.devices import doctor
 from acef.devices.calibration import LeaderCalibration
-from acef.devices.dynamixel import DynamixelEmulator
 from acef.devices.dynamixel.bus import USB_SERIAL_SYSFS_ENV
-from acef.devices.imu.emulator import Wt901Emulator
-from acef.devices.leader_plant import LeaderPlant
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.imu import Wt901Emulator
+from acef.emulators.leader_plant import LeaderPlant
 from acef.leader import LeaderArm
 
 

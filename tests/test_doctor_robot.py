@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from acef.cli.main import main
 from acef.devices import doctor
-from acef.sim.emulators.process import EmulatorProcess, loopback_host
+from acef.emulators.process import EmulatorProcess, loopback_host
 
 
 def _by_name(checks: list[doctor.Check]) -> dict[str, doctor.Check]:
@@ -13,7 +13,7 @@ def _by_name(checks: list[doctor.Check]) -> dict[str, doctor.Check]:
 
 def test_robot_checks_report_firmware_mode_and_an_error_with_its_fix(capsys):
     host = loopback_host(30003)
-    with EmulatorProcess("acef.sim.emulators.xarm:XArmEmulator", spec="xarm6",
+    with EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec="xarm6",
                          host=host) as emu:
         port = emu.address["control_port"]
         healthy = _by_name(doctor.check_xarm(host, port))
@@ -46,7 +46,7 @@ def test_ur_checks_read_the_rtde_stream_and_name_a_protective_stop_with_its_fix(
 
     pytest.importorskip("rtde_receive")
     host = loopback_host(30004)
-    with EmulatorProcess("acef.sim.emulators.ur:UREmulator", spec="ur5e", host=host) as emu:
+    with EmulatorProcess("acef.emulators.ur:UREmulator", spec="ur5e", host=host) as emu:
         healthy = _by_name(doctor.check_ur(host))
         emu.call("protective_stop")
         stopped = _by_name(doctor.check_ur(host))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from acef.devices.dynamixel.bench import bytes_per_loop, run_bus_bench, wire_limit_hz
+from acef.emulators.bus_bench import bytes_per_loop, run_bus_bench, wire_limit_hz
 
 
 def test_wire_limit_formula() -> None:

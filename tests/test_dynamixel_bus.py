@@ -21,8 +21,8 @@ from acef.devices.dynamixel.bus import (
     check_latency_timer,
 )
 from acef.devices.dynamixel.control_table import CURRENT_UNIT_A, XM430
-from acef.devices.dynamixel.emulator import DynamixelEmulator
-from acef.devices.dynamixel.plant import FreeMotorPlant
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.motor_plant import FreeMotorPlant
 
 IDS = (1, 2, 3)
 

@@ -17,9 +17,9 @@ from dynamixel_sdk import (
 from dynamixel_sdk.protocol2_packet_handler import Protocol2PacketHandler
 
 from acef.devices.dynamixel import control_table as ct
-from acef.devices.dynamixel.emulator import DynamixelEmulator
-from acef.devices.dynamixel.plant import FreeMotorPlant, MotorPlant
 from acef.devices.dynamixel.protocol import ErrorCode
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.motor_plant import FreeMotorPlant, MotorPlant
 
 ACCESS, RANGE, LENGTH, LIMIT = (ErrorCode.ACCESS, ErrorCode.DATA_RANGE, ErrorCode.DATA_LENGTH,
                                 ErrorCode.DATA_LIMIT)

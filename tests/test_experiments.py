@@ -101,8 +101,8 @@ def test_ablation_reports_each_metrics_ranking_under_its_parameters(one_trial):
 
 
 def test_study_setups_change_one_thing_each():
+    from acef.assembly.cue import CueSetup
     from acef.experiments.cue_study import setup_with
-    from acef.sim.cue import CueSetup
 
     base = CueSetup()
     changed = setup_with(base, alpha=1e4, follower_gain=3.0)

@@ -7,11 +7,11 @@ import mujoco
 import numpy as np
 import pytest
 
+from acef.emulators.arm_plant import ArmPlant
 from acef.errors import InputError, SafetyStop
 from acef.followers.guard import MotionGuard, MotionLimits, NonFiniteTarget, StartMismatch
 from acef.followers.wrench import ArmModel, ContactEstimate, CueConfig, ReportDerivatives
 from acef.robots.registry import get_spec
-from acef.sim.emulators.plant import ArmPlant
 
 DT = 0.004
 LOWER, UPPER = -np.full(3, 2.0), np.full(3, 2.0)

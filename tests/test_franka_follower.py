@@ -14,12 +14,12 @@ import pytest
 
 panda_py = pytest.importorskip("panda_py")
 
+from acef.emulators import franka  # noqa: E402
 from acef.followers.franka import PandaFollower  # noqa: E402
 from acef.followers.guard import ControllerFault, MotionLimits, NonFiniteTarget, StartMismatch  # noqa: E402
 from acef.ik.solver import AugmentedIK  # noqa: E402
 from acef.robots.registry import get_spec  # noqa: E402
 from acef.robots.scene import TableLayout  # noqa: E402
-from acef.sim.emulators import franka  # noqa: E402
 
 SPEC = get_spec("panda")
 TICK = 0.002
@@ -144,7 +144,7 @@ def test_a_joint_velocity_violation_is_caught_on_the_next_step(robot):
 def test_the_operators_noisy_stream_trips_no_reflex_past_the_ramp(robot):
     """The loop's q̈* is a second difference of IK solutions under IMU noise: its feed-forward,
     unfiltered and unbounded, tripped the joint reflex as the ramp ended."""
-    from acef.sim.session import sim_operator_on
+    from acef.assembly.session import sim_operator_on
     from acef.teleop.clock import RateClock
 
     follower = PandaFollower(SPEC, robot, franka.controllers, TICK)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from acef.devices.hand import GloveReject, UdpJsonGlove
-from acef.devices.hand.glove_emulator import GloveEmulator, GloveFaults
 from acef.devices.hand.glove_hand import GloveHand
+from acef.emulators.glove import GloveEmulator, GloveFaults
 from acef.errors import InputError
 from acef.retarget.hand import HandCalibration, HandCalibrationMismatchError, make_retargeter
 from acef.robots import get_spec

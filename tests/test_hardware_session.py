@@ -23,15 +23,15 @@ import pytest
 from conftest import eventually, torque_enables
 
 from acef.devices.calibration import LeaderCalibration
-from acef.devices.dynamixel import DynamixelEmulator
 from acef.devices.dynamixel.bus import USB_SERIAL_SYSFS_ENV
-from acef.devices.imu.emulator import (
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.imu import (
     Bno055Emulator,
     Bno08xRvcEmulator,
     PtyEmulator,
     Wt901Emulator,
 )
-from acef.devices.leader_plant import LeaderPlant, holding_hand
+from acef.emulators.leader_plant import LeaderPlant, holding_hand
 from acef.leader.sim import SimulatedLeader
 
 IDS = (1, 2, 3)

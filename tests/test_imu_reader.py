@@ -22,7 +22,7 @@ from acef.devices.imu import (
 )
 from acef.devices.imu import bno055 as b55
 from acef.devices.imu import wt901 as wt
-from acef.devices.imu.emulator import (
+from acef.emulators.imu import (
     Bno055Emulator,
     Bno08xRvcEmulator,
     Faults,

@@ -16,17 +16,18 @@ import mujoco
 import numpy as np
 import pytest
 
+from acef.assembly.builder import ScriptedPlan, TaskOperator, build_sim_teleop
+from acef.assembly.session import run_teleop
+from acef.assembly.trial import run_trial
 from acef.devices.calibration import LeaderCalibration, calibrate_leader
-from acef.devices.dynamixel import DynamixelBus, DynamixelEmulator
+from acef.devices.dynamixel import DynamixelBus
 from acef.devices.replica_hw import open_replica
+from acef.emulators.dynamixel import DynamixelEmulator
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.leader.replica import ReplicaChain, ReplicaKinematics, SimulatedReplica, replica_model
 from acef.robots import builtin_robots, get_spec
 from acef.robots.model import TCP_SITE, RobotIndex, compile_arm
-from acef.sim.builder import ScriptedPlan, TaskOperator, build_sim_teleop
-from acef.sim.session import run_teleop
-from acef.sim.trial import run_trial
 from acef.teleop.joint_copy import (
     MAX_SPEED,
     MAX_START_ERROR,

@@ -18,9 +18,10 @@ from acef.devices.calibration import (
     CalibrationMissingError,
     LeaderCalibration,
 )
-from acef.devices.dynamixel import DynamixelBus, DynamixelEmulator
+from acef.devices.dynamixel import DynamixelBus
 from acef.devices.leader_hw import DynamixelLeader, open_leader
-from acef.devices.leader_plant import LeaderPlant, holding_hand
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.leader_plant import LeaderPlant, holding_hand
 from acef.errors import NonFiniteError
 from acef.leader import LeaderArm, SimulatedLeader
 

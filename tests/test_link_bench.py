@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acef.sim.link_bench import cue_onset, on_grid
+from acef.assembly.link_bench import cue_onset, on_grid
 
 
 def test_on_grid_holds_the_newest_value_and_is_zero_before_the_first():

@@ -42,7 +42,7 @@ MAX_STEP_RAD = 2.5 * 0.001 + 1e-12  # the server's speed limit for one 1 kHz ste
 TELEOP = """
 import json, sys
 import numpy as np
-from acef.sim.session import run_teleop
+from acef.assembly.session import run_teleop
 
 def plan(home, table):
     side = np.array([0.0, 0.15, 0.0])
@@ -344,15 +344,15 @@ def test_hardware_leader_lets_go_and_is_re_armed_over_a_pulled_cable(ports, tmp_
     """The real Dynamixel driver on the XM430 emulator, the robot on a robot-server process:
     a pulled cable turns the motors' torque off (the registers say so), and once the robot
     follows again the loop re-arms them through the driver's own checks."""
+    from acef.assembly.builder import ScriptedPlan, scripted_operator, start_tip
     from acef.devices.calibration import LeaderCalibration
-    from acef.devices.dynamixel import DynamixelEmulator
     from acef.devices.leader_hw import open_leader
-    from acef.devices.leader_plant import LeaderPlant
+    from acef.emulators.dynamixel import DynamixelEmulator
+    from acef.emulators.leader_plant import LeaderPlant
     from acef.ik import AugmentedIK
     from acef.leader.sim import SimulatedLeader
     from acef.retarget import Clutch, WorkspaceMap
     from acef.robots.scene import TableLayout
-    from acef.sim.builder import ScriptedPlan, scripted_operator, start_tip
     from acef.teleop.clock import RateClock
     from acef.teleop.loop import TeleopLoop
     from acef.teleop.session import FixedOrientation

@@ -9,11 +9,11 @@ import time
 import numpy as np
 import pytest
 
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop
 from acef.errors import InputError, NonFiniteError
 from acef.ik.solver import AugmentedIK
 from acef.leader.arm import LeaderArm
 from acef.leader.haptics import FRICTION_DEADBAND, HapticRenderer
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
 from acef.sim.follower import substeps_for
 from acef.teleop.clock import RateClock
 from acef.teleop.telemetry import STAGES, StageTimes

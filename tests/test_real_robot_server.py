@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
+from acef.assembly.session import sim_operator_on
+from acef.emulators.process import EmulatorProcess, loopback_host
 from acef.link.client import LinkFollower
 from acef.robots.registry import get_spec
-from acef.sim.emulators.process import EmulatorProcess, loopback_host
-from acef.sim.session import sim_operator_on
 from acef.teleop.clock import RateClock
 
 SPEC = get_spec("xarm7")
@@ -37,7 +37,7 @@ def _free_port() -> int:
 def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operator():
     host = loopback_host(30003)
     bind = f"tcp://127.0.0.1:{_free_port()}"
-    with EmulatorProcess("acef.sim.emulators.xarm:XArmEmulator", spec="xarm7",
+    with EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec="xarm7",
                          host=host) as emu:
         server = subprocess.Popen(
             [sys.executable, "-m", "acef.cli", "robot-server", "--robot", "xarm7", "--backend",

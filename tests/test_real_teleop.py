@@ -10,13 +10,13 @@ import time
 import numpy as np
 import pytest
 
+from acef.assembly.session import sim_operator_on
 from acef.cli.main import main
+from acef.emulators.process import EmulatorProcess, loopback_host
 from acef.feedback.spring import FeedbackConfig
 from acef.followers.guard import ControllerFault
 from acef.followers.xarm import XArmFollower
 from acef.robots.registry import get_spec
-from acef.sim.emulators.process import EmulatorProcess, loopback_host
-from acef.sim.session import sim_operator_on
 from acef.teleop.clock import RateClock
 
 RATE_HZ = 500.0
@@ -28,7 +28,7 @@ def _run_until_contact(feedback: FeedbackConfig) -> tuple[np.ndarray, np.ndarray
     returns the felt force per tick with its time, the emulator's true contact force, and
     what ended the run."""
     host = loopback_host(30003)
-    with EmulatorProcess("acef.sim.emulators.xarm:XArmEmulator", spec="xarm7",
+    with EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec="xarm7",
                          host=host) as emu:
         with XArmFollower.connect(SPEC, host, emu.address["control_port"], dt=1 / RATE_HZ,
                                   stale_s=1.0) as follower:
@@ -77,7 +77,7 @@ def test_the_operator_feels_the_contact_through_the_cue(cue):
 
 def test_acef_teleop_runs_on_the_emulated_xarm(capsys):
     host = loopback_host(30003)
-    with EmulatorProcess("acef.sim.emulators.xarm:XArmEmulator", spec="xarm7",
+    with EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec="xarm7",
                          host=host) as emu:
         code = main(["teleop", "--robot", "xarm7", "--backend", "xarm", "--ip", host,
                      "--port", str(emu.address["control_port"]), "--seconds", "2"])

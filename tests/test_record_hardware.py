@@ -10,8 +10,8 @@ import numpy as np
 from conftest import eventually, torque_enables
 
 from acef.devices.calibration import LeaderCalibration
-from acef.devices.dynamixel import DynamixelEmulator
-from acef.devices.leader_plant import LeaderPlant, holding_hand
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.leader_plant import LeaderPlant, holding_hand
 from acef.leader.sim import SimulatedLeader
 from acef.record import dataset_info, read_episode
 from acef.record.session import record_hardware

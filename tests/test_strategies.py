@@ -11,13 +11,13 @@ import mujoco
 import numpy as np
 import pytest
 
+from acef.assembly.builder import DEVICES, TaskOperator, build_sim_teleop
+from acef.assembly.trial import run_trial
 from acef.feedback.spring import FeedbackConfig
 from acef.operator.strategies import SENSES, behaviour_for
-from acef.sim.builder import DEVICES, TaskOperator, build_sim_teleop
 from acef.sim.cameras import SceneCameras
 from acef.sim.follower import SimFollower
 from acef.sim.tasks import TaskBase, make_task
-from acef.sim.trial import run_trial
 
 logging.getLogger("acef.teleop").setLevel(logging.ERROR)  # missed deadlines are not at issue
 

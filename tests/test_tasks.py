@@ -476,8 +476,8 @@ def test_tasks_run_on_other_robots(robot):
 
 def test_a_person_on_wipe_meets_robosuites_table_too():
     """The keyboard/SpaceMouse session builds a task's scene on the task's own layout."""
+    from acef.assembly.person import build_input_sim
     from acef.robots.scene import TableLayout
-    from acef.sim.person import build_input_sim
     from acef.sim.tasks.wipe import WIPE_LAYOUT
 
     class Still:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.demo import run_demo
 from acef.feedback import VELOCITY_TERMS, FeedbackConfig
 from acef.robots import get_spec
 from acef.robots.scene import TableLayout
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
-from acef.sim.demo import run_demo
 
 LAYOUT = TableLayout()
 TABLE = LAYOUT.table_top_in_base

@@ -14,16 +14,16 @@ import sys
 import numpy as np
 from conftest import eventually, torque_enables
 
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop, scripted_operator, start_tip
 from acef.devices.calibration import LeaderCalibration
-from acef.devices.dynamixel import DynamixelEmulator
 from acef.devices.leader_hw import open_leader
-from acef.devices.leader_plant import LeaderPlant
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.leader_plant import LeaderPlant
 from acef.ik import AugmentedIK
 from acef.leader.sim import SimulatedLeader
 from acef.retarget import Clutch, WorkspaceMap
 from acef.robots import get_spec
 from acef.robots.scene import TableLayout
-from acef.sim.builder import ScriptedPlan, build_sim_teleop, scripted_operator, start_tip
 from acef.sim.follower import SimFollower
 from acef.teleop.loop import TeleopLoop
 from acef.teleop.session import FixedOrientation

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from acef.devices.calibration import CalibrationMissingError, LeaderCalibration
-from acef.devices.dynamixel import DynamixelBus, DynamixelEmulator, PositionServo
+from acef.devices.dynamixel import DynamixelBus, PositionServo
 from acef.devices.dynamixel.control_table import CURRENT_UNIT_A, POSITION_UNIT_RAD
 from acef.devices.hand import TriggerCalibration, TriggerSpring
 from acef.devices.leader_hw import (
@@ -27,7 +27,8 @@ from acef.devices.leader_hw import (
     save_trigger_calibration,
     trigger_calibration_file,
 )
-from acef.devices.leader_plant import LeaderPlant
+from acef.emulators.dynamixel import DynamixelEmulator
+from acef.emulators.leader_plant import LeaderPlant
 from acef.ik import AugmentedIK
 from acef.leader import LeaderArm
 from acef.retarget import Clutch, WorkspaceMap

@@ -17,20 +17,20 @@ import pytest
 rtde_control = pytest.importorskip("rtde_control")
 rtde_receive = pytest.importorskip("rtde_receive")
 
+from acef.emulators.process import EmulatorProcess, loopback_host  # noqa: E402
+from acef.emulators.ur import RTDEControlStandIn  # noqa: E402
 from acef.followers.guard import ControllerFault, LinkLost, NonFiniteTarget, StartMismatch  # noqa: E402
 from acef.followers.ur import VARIABLES, URFollower  # noqa: E402
 from acef.ik.solver import AugmentedIK  # noqa: E402
 from acef.robots.registry import get_spec  # noqa: E402
 from acef.robots.scene import TableLayout  # noqa: E402
-from acef.sim.emulators.process import EmulatorProcess, loopback_host  # noqa: E402
-from acef.sim.emulators.ur import RTDEControlStandIn  # noqa: E402
 
 SPEC = get_spec("ur5e")
 TICK = 0.002
 
 
 def _emulator() -> EmulatorProcess:
-    return EmulatorProcess("acef.sim.emulators.ur:UREmulator", spec="ur5e",
+    return EmulatorProcess("acef.emulators.ur:UREmulator", spec="ur5e",
                            host=loopback_host(30004))
 
 

@@ -13,10 +13,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.demo import demo_plan
 from acef.robots.registry import get_spec
 from acef.robots.scene import build_scene
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
-from acef.sim.demo import demo_plan
 from acef.sim.tasks import make_task
 from acef.view import choose_view
 from acef.view.frame import SLICES, SharedFrame

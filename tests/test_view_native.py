@@ -10,8 +10,8 @@ import time
 import numpy as np
 import pytest
 
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
-from acef.sim.demo import demo_plan
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.demo import demo_plan
 from acef.view.live import LiveView
 
 pytestmark = pytest.mark.skipif(

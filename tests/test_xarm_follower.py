@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from acef.emulators.process import EmulatorProcess, loopback_host
 from acef.errors import DeviceError
 from acef.followers.guard import (
     ControllerFault,
@@ -22,7 +23,6 @@ from acef.followers.xarm import XArmFollower, error_words, open_api
 from acef.ik.solver import AugmentedIK
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
-from acef.sim.emulators.process import EmulatorProcess, loopback_host
 
 SPEC = get_spec("xarm7")
 TICK = 0.002
@@ -30,7 +30,7 @@ STALE_S = 1.0  # generous: a shared, loaded machine stalls; the staleness test s
 
 
 def _emulator(robot: str = "xarm7", **kwargs) -> EmulatorProcess:
-    return EmulatorProcess("acef.sim.emulators.xarm:XArmEmulator", spec=robot,
+    return EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec=robot,
                            host=loopback_host(30003), **kwargs)
 
 

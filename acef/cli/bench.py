@@ -53,7 +53,7 @@ def _ik(args: argparse.Namespace) -> int:
 
 
 def _bus(args: argparse.Namespace) -> int:
-    from acef.devices.dynamixel.bench import run_bus_bench
+    from acef.emulators.bus_bench import run_bus_bench
 
     result = run_bus_bench(seconds=args.seconds, baud=args.baud, motors=args.motors,
                            latency_ms=args.latency_ms, emulator=args.emulator)
@@ -71,7 +71,7 @@ def _bus(args: argparse.Namespace) -> int:
 
 
 def _tick(args: argparse.Namespace) -> int:
-    from acef.sim.demo import format_summary, run_demo
+    from acef.assembly.demo import format_summary, run_demo
 
     summary = run_demo(args.robot or "panda", args.seconds, hand_input=args.hand)
     if args.json:
@@ -93,7 +93,7 @@ def _stalls(args: argparse.Namespace) -> int:
 
 
 def _link(args: argparse.Namespace) -> int:
-    from acef.sim.link_bench import format_link_bench, run_link_bench
+    from acef.assembly.link_bench import format_link_bench, run_link_bench
 
     result = run_link_bench(args.robot or "panda", seconds=args.seconds)
     if args.json:
@@ -127,13 +127,13 @@ def _learn(args: argparse.Namespace) -> int:
 
 
 def _view(args: argparse.Namespace) -> int:
-    from acef.view.bench import bench_view, format_rows
+    from acef.assembly.view_bench import bench_view, format_rows
 
     rows = bench_view(args.seconds, args.robot or "panda", args.rounds)
     print_json(rows) if args.json else print(format_rows(rows))
 def _feedback(args: argparse.Namespace) -> int:
+    from acef.assembly.cue import CueSetup, format_cue, format_targets
     from acef.experiments import cue_study
-    from acef.sim.cue import CueSetup, format_cue, format_targets
 
     setup = CueSetup(args.robot or "panda")
     if args.study:
@@ -158,8 +158,8 @@ def _feedback(args: argparse.Namespace) -> int:
 
 
 def _real_cue(args: argparse.Namespace) -> int:
+    from acef.assembly.real_cue import SOURCES, format_row, measure
     from acef.errors import InputError
-    from acef.sim.real_cue import SOURCES, format_row, measure
 
     robots = [args.robot] if args.robot else ["xarm7", "ur5e", "panda"]
     unknown = [r for r in robots if r not in SOURCES]

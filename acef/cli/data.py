@@ -90,8 +90,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
 
 
 def _record(args: argparse.Namespace) -> int:
+    from acef.assembly.demo import loop_line
     from acef.record.session import record_hardware, record_sim
-    from acef.sim.demo import loop_line
 
     feedback = args.feedback == "on"
     size = (args.image_size, args.image_size)

@@ -1,7 +1,7 @@
 """`acef demo`: the whole system on the built-in simulation, with a simulated operator.
 
 With `--hand glove` it is the glove profile: a dexterous hand grasps and lifts a can
-(`acef.sim.dexterous`), over `--trials` seeded trials."""
+(`acef.assembly.dexterous`), over `--trials` seeded trials."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from acef.cli.options import add_feedback, add_hand, add_robot, add_view, feedba
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
-    from acef.sim.demo import NOMINAL_SECONDS
+    from acef.assembly.demo import NOMINAL_SECONDS
 
     demo = verbs.add_parser(
         "demo", help="closed-loop teleoperation with a simulated operator (no hardware)")
@@ -30,7 +30,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from acef.sim.demo import format_summary, run_demo
+    from acef.assembly.demo import format_summary, run_demo
 
     out = Path(args.out)
     if args.hand == "glove":
@@ -45,8 +45,8 @@ def _demo(args: argparse.Namespace) -> int:
 def _glove_demo(args: argparse.Namespace, out: Path) -> int:
     import json
 
+    from acef.assembly.dexterous import format_can_lift, run_can_lift
     from acef.errors import InputError
-    from acef.sim.dexterous import format_can_lift, run_can_lift
 
     if args.trials < 1:
         raise InputError(f"--trials must be at least 1, got {args.trials}")

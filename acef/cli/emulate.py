@@ -20,7 +20,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
 def _emulate(args: argparse.Namespace) -> int:
     import time
 
-    from acef.sim.emulators.xarm import XArmEmulator
+    from acef.emulators.xarm import XArmEmulator
 
     with XArmEmulator(args.robot, args.host, args.port) as emulator:
         print(f"xArm controller emulator ({args.robot}) on {args.host}: commands on port "

@@ -9,8 +9,8 @@ from acef.cli.options import add_json, add_robot, print_json
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.assembly.robot_server import BACKENDS
     from acef.link.engage import EngageConfig
-    from acef.sim.robot_server import BACKENDS
 
     defaults = EngageConfig()
     server = verbs.add_parser(
@@ -39,8 +39,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
 def _robot_server(args: argparse.Namespace) -> int:
     import signal
 
+    from acef.assembly.robot_server import run_robot_server
     from acef.link.engage import EngageConfig
-    from acef.sim.robot_server import run_robot_server
 
     def interrupt(signum: int, frame: object) -> None:
         raise KeyboardInterrupt

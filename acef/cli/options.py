@@ -31,7 +31,7 @@ def feedback_config(args: argparse.Namespace) -> FeedbackConfig:
 
 
 def add_hand(parser: argparse.ArgumentParser) -> None:
-    from acef.sim.builder import HAND_INPUTS
+    from acef.assembly.builder import HAND_INPUTS
 
     parser.add_argument("--hand", choices=HAND_INPUTS, default=HAND_INPUTS[0],
                         help="what drives the end effector: the trigger (one closure value) or "

@@ -20,8 +20,8 @@ LEADER_TYPES = {"acef": "acef", "joint-copy": "joint_copy"}  # CLI name → libr
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
+    from acef.assembly.session import HARDWARE_RATE_HZ
     from acef.followers import BACKENDS
-    from acef.sim.session import HARDWARE_RATE_HZ
 
     teleop = verbs.add_parser("teleop", help="the closed loop on real or simulated parts")
     add_robot(teleop)
@@ -66,13 +66,13 @@ def register(verbs: argparse._SubParsersAction) -> None:
 def _teleop(args: argparse.Namespace) -> int:
     import sys
 
+    from acef.assembly.demo import loop_line
+    from acef.assembly.person import run_input_teleop
+    from acef.assembly.session import run_teleop
     from acef.cli.link import link_line
     from acef.cli.options import task_options
     from acef.errors import DeviceError, InputError, SafetyStop
     from acef.robots.registry import get_spec
-    from acef.sim.demo import loop_line
-    from acef.sim.person import run_input_teleop
-    from acef.sim.session import run_teleop
 
     if args.leader == "sim" and args.trigger_id is not None:
         raise InputError("--trigger-id needs a real leader (--leader PORT)")

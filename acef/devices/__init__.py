@@ -1,1 +1,3 @@
-"""Hardware I/O (Dynamixel bus, IMUs, gloves) and their protocol-level emulators."""
+"""Hardware I/O (Dynamixel bus, IMUs, gloves), calibration and `acef doctor`.
+
+Their emulators are in `acef.emulators`."""

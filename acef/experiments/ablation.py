@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from acef.assembly.builder import Plan, RobotWaypoints, ScriptedPlan, build_sim_teleop
+from acef.assembly.runlog import RunLog, run_scenario
 from acef.experiments import DEFAULT_TRIALS
 from acef.experiments.cue_study import PREVIOUS
 from acef.experiments.task_tables import machine
@@ -37,8 +39,6 @@ from acef.metrics.stability import (
 from acef.metrics.tasks import bootstrap_mean_interval
 from acef.operator.hand import HandImpedance
 from acef.robots.registry import get_spec
-from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, build_sim_teleop
-from acef.sim.runlog import RunLog, run_scenario
 
 # Table I of the paper: term -> (HF energy ratio, max local jerk, leader-only jerk anomaly %,
 # feedback correlation). Units of the jerk are not stated there.

@@ -15,8 +15,7 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
-from acef.metrics.cue import cue_report
-from acef.sim.cue import (
+from acef.assembly.cue import (
     CueSetup,
     check_targets,
     cue_params,
@@ -25,8 +24,9 @@ from acef.sim.cue import (
     run_press_hold_release,
     target_values,
 )
-from acef.sim.demo import demo_plan
-from acef.sim.runlog import run_scenario
+from acef.assembly.demo import demo_plan
+from acef.assembly.runlog import run_scenario
+from acef.metrics.cue import cue_report
 
 DEMO_SECONDS = 8.0  # as `make demo`
 # The defaults before the study (main, 2026-12), kept as a row of the table.

@@ -28,11 +28,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from acef.assembly.builder import TaskOperator, build_sim_teleop
+from acef.assembly.trial import run_trial
 from acef.experiments import DEFAULT_TRIALS, PAPER_TRIALS
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.intervals import Interval, mean_interval, paired_difference, verdict, wilson
-from acef.sim.builder import TaskOperator, build_sim_teleop
-from acef.sim.trial import run_trial
 
 DEVICE_LABELS = {"acef": "ACE-F", "joint_copy": "Joint-copy (GELLO-like)"}
 

@@ -6,7 +6,7 @@
 
 Each is also a robot-server backend (`q`, `qd`, `joint_limits`, `hold`, `contact_force`,
 `table_top_in_base`), and every one sends through `acef.followers.guard.MotionGuard`.
-Their emulators and stand-ins live in `acef.sim.emulators`.
+Their emulators and stand-ins live in `acef.emulators`.
 """
 
 from __future__ import annotations

@@ -68,7 +68,7 @@ def error_words(message: str) -> str:
 
 class PandaFollower(RealFollower):
     """A Panda on panda-py as a `Follower` with loop period `dt`. `PandaFollower.connect`
-    opens a robot; tests pass `acef.sim.emulators.franka.PandaStandIn`."""
+    opens a robot; tests pass `acef.emulators.franka.PandaStandIn`."""
 
     def __init__(self, spec: RobotSpec, panda: Any, controllers: Any, dt: float, *,
                  limits: MotionLimits | None = None, filter_coeff: float = 1.0,

@@ -8,7 +8,7 @@ The policy sees what its demonstrations stored, through the same functions
 cameras rendered from the simulator state at the recorded size). An episode ends at the first
 tick the task reports success (as robomimic's rollouts do) or at the horizon.
 
-Failures are explained by `acef.sim.outcome` ("never grasped an object", "grasped, never
+Failures are explained by `acef.assembly.outcome` ("never grasped an object", "grasped, never
 lifted", "lifted, not placed", …). The paper's partial success ("the robot successfully picked
 up the block but could not place it", reported for Stack) is "lifted, not placed", and like
 the paper (Stack: 44.4 % = 4 of 9) it is a rate over the failed episodes.
@@ -24,6 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from acef.assembly.outcome import Progress, failure_cause
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.learn.sim import Instance
@@ -35,10 +36,9 @@ from acef.record.replay import capture_state
 from acef.record.schema import CAMERA_PREFIX
 from acef.record.video import VideoWriter
 from acef.robots.scene import ROBOT_PREFIX
-from acef.sim.outcome import Progress, failure_cause
 
 EVAL_SEED = 100_000  # far from the demonstration seeds (0 … a few hundred)
-PARTIAL = "lifted, not placed"  # the paper's partial success, as `acef.sim.outcome` words it
+PARTIAL = "lifted, not placed"  # the paper's partial success, as `acef.assembly.outcome` words it
 VIDEO_SIZE = (128, 128)  # for policies without cameras
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acef.sim.builder import RobotWaypoints, ScriptedPlan, build_sim_teleop
+from acef.assembly.builder import RobotWaypoints, ScriptedPlan, build_sim_teleop
 from acef.sim.follower import SimFollower
 from acef.sim.tasks import TaskBase
 

@@ -1,6 +1,6 @@
 """What `acef robot-server` drives: one robot behind a small interface.
 
-The simulated follower is one backend (`acef.sim.robot_server.SimBackend`); a real robot's
+The simulated follower is one backend (`acef.assembly.robot_server.SimBackend`); a real robot's
 adapter is another. The server calls `step` once per control period while the robot follows
 the leader and `hold` while it must not move; it reads the state after either.
 """

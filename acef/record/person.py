@@ -17,6 +17,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from acef.assembly.person import build_input_sim, controls_help, open_input
 from acef.feedback.spring import FeedbackConfig
 from acef.record.recorder import SIM_CAMERAS, Recorder
 from acef.record.session import (
@@ -29,7 +30,6 @@ from acef.record.session import (
 )
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout, build_scene, portable_scene_xml
-from acef.sim.person import build_input_sim, controls_help, open_input
 from acef.sim.tasks import make_task
 from acef.teleop.session import FixedOrientation
 from acef.view import Status, open_view

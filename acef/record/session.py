@@ -30,6 +30,17 @@ from typing import Any, ClassVar
 import mujoco
 import numpy as np
 
+from acef.assembly.builder import (
+    Plan,
+    RobotWaypoints,
+    ScriptedPlan,
+    SimTeleop,
+    TaskOperator,
+    build_sim_teleop,
+)
+from acef.assembly.demo import NOMINAL_SECONDS, demo_plan
+from acef.assembly.outcome import Progress, failure_cause
+from acef.assembly.trial import run_trial
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig, VirtualSpring
 from acef.metrics.intervals import wilson
@@ -41,20 +52,9 @@ from acef.record.schema import STATE_KEY, Features, frame_features
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout, build_scene, portable_scene_xml
 from acef.robots.spec import RobotSpec
-from acef.sim.builder import (
-    Plan,
-    RobotWaypoints,
-    ScriptedPlan,
-    SimTeleop,
-    TaskOperator,
-    build_sim_teleop,
-)
 from acef.sim.contact import FingerForces
-from acef.sim.demo import NOMINAL_SECONDS, demo_plan
 from acef.sim.follower import SimFollower, substeps_for
-from acef.sim.outcome import Progress, failure_cause
 from acef.sim.tasks import TaskBase, make_task
-from acef.sim.trial import run_trial
 from acef.teleop.interfaces import OrientationSource
 from acef.teleop.loop import TeleopLoop, Tick
 from acef.view.web import LOOPBACK
@@ -558,7 +558,7 @@ def record_sim(
     simulated), and succeeds if the task is achieved then.
     Episode k runs seed `seed + k` (the task's instance, the operator's person and noise).
     Every attempt is committed, with robot, task, seed, feedback, velocity_term, operator,
-    success and the failure cause (`acef.sim.outcome`); training keeps the successful ones.
+    success and the failure cause (`acef.assembly.outcome`); training keeps the successful ones.
     With `successes` recording stops once that many episodes succeeded (`episodes` caps the
     attempts). `on_full="block"` makes the (non-real-time) simulation wait for the renderer
     rather than drop frames. Appends when `out_dir` already holds a dataset of the same

@@ -1,6 +1,6 @@
-"""DYNAMIXEL XM430 bus: Protocol 2.0 codec, control table, driver, pty emulator and bench."""
+"""DYNAMIXEL XM430 bus: Protocol 2.0 codec, control table and driver (its emulator and bench
+are in `acef.emulators`)."""
 
-from .bench import run_bus_bench
 from .bus import (
     BusError,
     BusFault,
@@ -9,20 +9,12 @@ from .bus import (
     PositionServo,
     check_latency_timer,
 )
-from .emulator import DynamixelEmulator, EmulatorProcess, FaultConfig
-from .plant import FreeMotorPlant, MotorPlant
 
 __all__ = [
     "BusError",
     "BusFault",
     "DynamixelBus",
-    "DynamixelEmulator",
-    "EmulatorProcess",
-    "FaultConfig",
-    "FreeMotorPlant",
-    "MotorPlant",
     "PortNotFoundError",
     "PositionServo",
     "check_latency_timer",
-    "run_bus_bench",
 ]

@@ -1,4 +1,4 @@
-"""Wrist IMUs: frame codecs, pty emulators, background readers and hand alignment.
+"""Wrist IMUs: frame codecs, background readers, hand alignment (emulators: `acef.emulators.imu`).
 
 Typical use::
 

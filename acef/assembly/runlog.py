@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from acef.sim.builder import SimTeleop
+from acef.assembly.builder import SimTeleop
 from acef.teleop.loop import Tick
 
 CONTACT_WINDOW_S = 0.02  # the true force is read as a 50 Hz force sensor would

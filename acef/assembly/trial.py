@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from acef.sim.builder import SimTeleop
+from acef.assembly.builder import SimTeleop
 
 SETTLE_S = 0.5  # after the operator stops, the scene settles before it is graded
 

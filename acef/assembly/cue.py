@@ -21,6 +21,15 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from acef.assembly.builder import (
+    SCALE,
+    Plan,
+    RobotWaypoints,
+    ScriptedPlan,
+    SimTeleop,
+    build_sim_teleop,
+)
+from acef.assembly.runlog import RunLog, run_scenario
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.cue import (
     CueParams,
@@ -35,9 +44,7 @@ from acef.operator.script import min_jerk
 from acef.robots.registry import get_spec
 from acef.robots.scene import TABLE
 from acef.robots.spec import RobotSpec
-from acef.sim.builder import SCALE, Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
 from acef.sim.follower import SimFollower
-from acef.sim.runlog import RunLog, run_scenario
 
 GRAVITY = 9.81
 # (approach speed at the surface in m/s, depth of the target below it in m): each speed

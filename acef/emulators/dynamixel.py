@@ -3,7 +3,7 @@ tested (and benchmarked) without motors.
 
 The emulator speaks Protocol 2.0 at the byte level on the master side of a pty; the slave path
 (``/dev/pts/N``) is what the driver opens. Behind the control tables is a pluggable
-:class:`~acef.devices.dynamixel.plant.MotorPlant`, advanced by the real time elapsed between
+:class:`~acef.emulators.motor_plant.MotorPlant`, advanced by the real time elapsed between
 packets, so goal currents move the motors and the present values read back.
 """
 
@@ -26,10 +26,9 @@ from types import TracebackType
 
 import numpy as np
 
-from . import control_table as ct
-from .control_table import XM430, OperatingMode, Register
-from .plant import FreeMotorPlant, MotorPlant
-from .protocol import (
+from acef.devices.dynamixel import control_table as ct
+from acef.devices.dynamixel.control_table import XM430, OperatingMode, Register
+from acef.devices.dynamixel.protocol import (
     BROADCAST_ID,
     HARDWARE_ALERT,
     ErrorCode,
@@ -38,6 +37,7 @@ from .protocol import (
     PacketParser,
     build_status,
 )
+from acef.emulators.motor_plant import FreeMotorPlant, MotorPlant
 
 _TERMIOS_BAUD = {
     getattr(termios, f"B{b}"): b for b in ct.BAUD_RATES.values() if hasattr(termios, f"B{b}")

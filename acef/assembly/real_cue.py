@@ -25,12 +25,12 @@ from typing import Any
 
 import numpy as np
 
+from acef.assembly.session import sim_operator_on
 from acef.errors import AcefError, InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.followers.wrench import CueConfig
 from acef.metrics.cue import CueParams, cue_report
 from acef.robots.registry import get_spec
-from acef.sim.session import sim_operator_on
 from acef.teleop.clock import RateClock
 
 RATE_HZ = 500.0
@@ -48,11 +48,11 @@ def emulated_follower(robot: str, cue: CueConfig | None, dt: float) -> Iterator[
     spec = get_spec(robot)
     with contextlib.ExitStack() as stack:
         if robot.startswith("xarm"):
+            from acef.emulators.process import EmulatorProcess, loopback_host
             from acef.followers.xarm import XArmFollower
-            from acef.sim.emulators.process import EmulatorProcess, loopback_host
 
             emu = stack.enter_context(EmulatorProcess(
-                "acef.sim.emulators.xarm:XArmEmulator", spec=robot, host=loopback_host(30003)))
+                "acef.emulators.xarm:XArmEmulator", spec=robot, host=loopback_host(30003)))
             follower = XArmFollower.connect(spec, emu.address["host"],
                                             emu.address["control_port"], dt=dt, cue=cue,
                                             stale_s=STALE_S)
@@ -60,19 +60,19 @@ def emulated_follower(robot: str, cue: CueConfig | None, dt: float) -> Iterator[
         elif robot == "ur5e":
             import rtde_receive
 
+            from acef.emulators.process import EmulatorProcess, loopback_host
+            from acef.emulators.ur import RTDEControlStandIn
             from acef.followers.ur import VARIABLES, URFollower
-            from acef.sim.emulators.process import EmulatorProcess, loopback_host
-            from acef.sim.emulators.ur import RTDEControlStandIn
 
             emu = stack.enter_context(EmulatorProcess(
-                "acef.sim.emulators.ur:UREmulator", spec=robot, host=loopback_host(30004)))
+                "acef.emulators.ur:UREmulator", spec=robot, host=loopback_host(30004)))
             receive = rtde_receive.RTDEReceiveInterface(emu.address["host"], 500.0, VARIABLES)
             follower = URFollower(spec, RTDEControlStandIn(emu), receive, dt, cue=cue,
                                   watchdog_hz=1.0)
             truth = _Remote(emu)
         elif robot == "panda":
+            from acef.emulators import franka
             from acef.followers.franka import PandaFollower
-            from acef.sim.emulators import franka
 
             truth = franka.PandaStandIn(max_missed_cycles=10_000)  # a shared host stalls
             stack.callback(truth.close)

@@ -30,10 +30,10 @@ from types import SimpleNamespace
 import mujoco
 import numpy as np
 
+from acef.emulators.arm_plant import ArmPlant
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
 from acef.sim.contact import ContactForce
-from acef.sim.emulators.plant import ArmPlant
 
 TORQUE_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])
 VELOCITY_LIMITS = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])

@@ -8,9 +8,9 @@ from typing import Literal
 
 import numpy as np
 
-from .bus import DynamixelBus
-from .control_table import STATE_LENGTH
-from .emulator import DynamixelEmulator, EmulatorProcess
+from acef.devices.dynamixel.bus import DynamixelBus
+from acef.devices.dynamixel.control_table import STATE_LENGTH
+from acef.emulators.dynamixel import DynamixelEmulator, EmulatorProcess
 
 
 def bytes_per_loop(motors: int, state_bytes: int = STATE_LENGTH) -> int:

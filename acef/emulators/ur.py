@@ -17,7 +17,7 @@ as is a contact force over the safety limit), `initPeriod`/`waitPeriod` pace a l
 `setWatchdog(f)` stops the control script when no command or kick came for 1/f s.
 
 ur_rtde's calls hold the GIL while they wait for their server: the emulator must run in
-another process (`acef.sim.emulators.process.EmulatorProcess`), and the stand-in calls it
+another process (`acef.emulators.process.EmulatorProcess`), and the stand-in calls it
 there.
 """
 
@@ -34,12 +34,12 @@ from types import TracebackType
 
 import numpy as np
 
+from acef.emulators.arm_plant import ArmPlant, StiffServo
+from acef.emulators.process import EmulatorProcess, read_exactly
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
 from acef.robots.spec import RobotSpec
 from acef.sim.contact import ContactForce
-from acef.sim.emulators.plant import ArmPlant, StiffServo
-from acef.sim.emulators.process import EmulatorProcess, read_exactly
 
 RTDE_PORT = 30004
 CONTROLLER_VERSION = (5, 15, 0, 0)  # e-Series (major > 3): ur_rtde streams at 500 Hz

@@ -40,12 +40,12 @@ from types import TracebackType
 
 import numpy as np
 
+from acef.emulators.arm_plant import ArmPlant, StiffServo
+from acef.emulators.process import read_exactly
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
 from acef.robots.spec import RobotSpec
 from acef.sim.contact import ContactForce
-from acef.sim.emulators.plant import ArmPlant, StiffServo
-from acef.sim.emulators.process import read_exactly
 
 REPORT_PORT = 30003
 REPORT_SIZE = 87

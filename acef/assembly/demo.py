@@ -15,12 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from acef.feedback.spring import FeedbackConfig
-from acef.metrics.cue import AXES, cue_report
-from acef.metrics.stability import stability_report
-from acef.robots.registry import get_spec
-from acef.sim.builder import RobotWaypoints, ScriptedPlan, build_sim_teleop
-from acef.sim.cue import (
+from acef.assembly.builder import RobotWaypoints, ScriptedPlan, build_sim_teleop
+from acef.assembly.cue import (
     CueSetup,
     check_targets,
     cue_params,
@@ -29,7 +25,11 @@ from acef.sim.cue import (
     run_payloads,
     target_values,
 )
-from acef.sim.runlog import CONTACT_WINDOW_S, RunLog, run_scenario
+from acef.assembly.runlog import CONTACT_WINDOW_S, RunLog, run_scenario
+from acef.feedback.spring import FeedbackConfig
+from acef.metrics.cue import AXES, cue_report
+from acef.metrics.stability import stability_report
+from acef.robots.registry import get_spec
 from acef.teleop.clock import RateClock
 from acef.view import Status, open_view
 from acef.view.web import LOOPBACK

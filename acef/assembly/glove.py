@@ -16,8 +16,8 @@ from collections.abc import Callable
 import numpy as np
 
 from acef.devices.hand.glove import UdpJsonGlove
-from acef.devices.hand.glove_emulator import GloveEmulator, GloveFaults
 from acef.devices.hand.glove_hand import GloveHand
+from acef.emulators.glove import GloveEmulator, GloveFaults
 from acef.errors import DeviceError
 from acef.operator.fingers import SimulatedFingers, draw_poses
 from acef.retarget.hand import HandCalibration, make_retargeter

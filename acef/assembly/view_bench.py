@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
-from acef.sim.demo import demo_plan
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.demo import demo_plan
 from acef.teleop.clock import RateClock
 from acef.view.live import LiveView
 

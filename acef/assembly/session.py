@@ -24,6 +24,8 @@ import contextlib
 
 import numpy as np
 
+from acef.assembly.builder import Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.assembly.demo import demo_plan
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.followers import open_follower
@@ -31,8 +33,6 @@ from acef.link.client import CONNECT_TIMEOUT_S, LinkFollower
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout
 from acef.robots.spec import RobotSpec
-from acef.sim.builder import Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
-from acef.sim.demo import demo_plan
 from acef.sim.follower import SimFollower, substeps_for
 from acef.teleop.clock import RateClock
 from acef.teleop.interfaces import Follower

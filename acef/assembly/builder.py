@@ -9,7 +9,7 @@ The operator is either a `ScriptedPlan` (a fixed path in the robot frame, as in 
 the ablation) or a `TaskOperator` (the task's strategy, with or without the sense of touch).
 Either way it reaches the follower only through the leader's handle, the IMU and the trigger,
 and sees the scene only through camera snapshots (`SceneCameras`), never the simulator;
-or, with `hand_input="glove"` on a robot with a dexterous hand, the glove (`acef.sim.glove`).
+or, with `hand_input="glove"` on a robot with a dexterous hand, the glove (`acef.assembly.glove`).
 
 `device` picks the leader: "acef" (the 3-DoF leader, IK, the force cue: `TeleopLoop`) or
 "joint_copy" (a GELLO-style scaled replica of the robot, passive, its joints copied to the
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from acef.assembly.glove import SimGloveStream, sim_glove_hand
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
 from acef.ik.solver import AugmentedIK
@@ -45,7 +46,6 @@ from acef.robots.spec import RobotSpec
 from acef.sim.cameras import SceneCameras
 from acef.sim.contact import ContactForce
 from acef.sim.follower import SimFollower
-from acef.sim.glove import SimGloveStream, sim_glove_hand
 from acef.sim.rig import JointCopyRig, SimLeaderRig, SimOperator
 from acef.sim.tasks import TaskBase, make_task
 from acef.teleop.interfaces import Follower

@@ -30,14 +30,14 @@ import time
 
 import numpy as np
 
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.demo import demo_plan
 from acef.errors import DeviceError
 from acef.link.client import LinkFollower
 from acef.link.proxy import FaultProxy
 from acef.metrics.cue import CueParams, contact_events, onset_release
 from acef.robots.registry import get_spec
 from acef.robots.spec import RobotSpec
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
-from acef.sim.demo import demo_plan
 from acef.teleop.clock import RateClock
 
 GRID_HZ = 1000.0

@@ -12,12 +12,12 @@ from typing import Any
 
 import numpy as np
 
+from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.trial import run_trial
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.intervals import wilson
 from acef.robots.registry import get_spec
-from acef.sim.builder import ScriptedPlan, build_sim_teleop
 from acef.sim.tasks.can_lift import CanLift
-from acef.sim.trial import run_trial
 
 TASK = "can_lift"
 

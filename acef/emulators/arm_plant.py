@@ -1,7 +1,7 @@
 """A robot arm in its MuJoCo scene, stepped in real time under a controller's law: the body
 behind every emulated robot controller (xArm, UR) and stand-in (Franka).
 
-A plant runs on its own thread; `acef.sim.emulators.process` runs a whole emulator in a child
+A plant runs on its own thread; `acef.emulators.process` runs a whole emulator in a child
 process, so that it has a CPU of its own as a robot's controller does.
 
 The scene is the simulated follower's (`acef.robots.scene.build_scene`: the arm and gripper on
