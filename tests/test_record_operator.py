@@ -14,6 +14,7 @@ from scipy.spatial.transform import Rotation
 from acef.errors import InputError
 from acef.record import DatasetReader, dataset_info, restore_state
 from acef.record.session import resolve_operator
+from acef.record.stored_model import load_model_xml
 from acef.record.video import read_video
 from acef.robots.model import RobotIndex
 from acef.robots.registry import get_spec
@@ -50,7 +51,7 @@ def test_recorded_channels_are_what_the_stored_model_says(lift_recording):
     with DatasetReader(path) as reader:
         ep = reader.read_episode(1)
         base = np.asarray(reader.env_args["env_kwargs"]["robot_base"])
-    model = mujoco.MjModel.from_xml_string(ep["attrs"]["model_file"])
+    model = mujoco.MjModel.from_xml_string(load_model_xml(ep["attrs"]["model_file"]))
     data = mujoco.MjData(model)
     index = RobotIndex.find(model, get_spec("panda"), ROBOT_PREFIX)
     frames = ep["frames"]

@@ -10,7 +10,9 @@ A dataset is a directory `DIR`:
 `data` attributes `total` and `env_args`, per-demo `num_samples` and `model_file`), but each
 `data/demo_N` is an HDF5 external link into its episode file; h5py and the HDF5 library resolve
 these transparently (relative to the linking file), so `h5py.File("DIR/demos.hdf5")["data/demo_0
-/obs/robot_qpos"]` just works.
+/obs/robot_qpos"]` just works. `model_file` names its mesh files `robosuite:<path>` or
+`acef:<path>`, not by absolute path, so the dataset replays on another machine: compile it
+through `stored_model.load_model_xml`.
 
 Why this design: HDF5 is not crash-safe — a process killed while a file is open for writing can
 leave it unreadable. So nothing a reader can see is ever modified in place:
@@ -65,6 +67,7 @@ from acef.record.schema import (
     input_groups,
     is_image,
 )
+from acef.record.stored_model import storable_model_xml
 
 DEFAULT_FILE = "demos.hdf5"
 RESERVED_ATTRS = frozenset({"num_samples", "model_file", "success", "state_spec", "json_attrs"})
@@ -459,7 +462,7 @@ class _OpenEpisode:
         g["rewards"], g["dones"] = rewards, dones
         _put_attrs(g.attrs, attrs)
         g.attrs["num_samples"] = self.length
-        g.attrs["model_file"] = self.model_xml
+        g.attrs["model_file"] = storable_model_xml(self.model_xml)
         g.attrs["success"] = success
         if STATE_KEY in features:
             g.attrs["state_spec"] = int(STATE_SPEC)

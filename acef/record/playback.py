@@ -23,6 +23,7 @@ from acef.processes import start_helper
 from acef.record.hdf5 import DatasetReader
 from acef.record.replay import restore_state
 from acef.record.schema import STATE_KEY
+from acef.record.stored_model import load_model_xml
 from acef.record.video import write_video
 from acef.robots.model import TCP_SITE
 from acef.robots.registry import get_spec
@@ -98,7 +99,7 @@ def replay(
     frames, attrs = ep["frames"], ep["attrs"]
     if STATE_KEY not in frames:
         raise InputError(f"demo_{episode} has no sim/state: it was not recorded in simulation")
-    xml = attrs["model_file"]
+    xml = load_model_xml(attrs["model_file"])
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     site = model.site(ROBOT_PREFIX + TCP_SITE).id
