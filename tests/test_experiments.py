@@ -88,6 +88,19 @@ def test_ablation_runs_both_conditions_beside_the_paper(one_trial):
     assert {c["verdict"] for c in result["comparisons"]} == {"inconclusive"}  # N = 1
 
 
+def test_each_condition_runs_its_own_velocity_term(one_trial):
+    """The same session under each term: with u = v / v_ref well above 1 in the fast free
+    motion, tanh(u) < |u| < u² < exp(u), so the factor sqrt(α|Δee|² / (1 + h(u))) and the
+    force felt in free motion fall in that order. One term run for all four would give four
+    equal rows; one condition's config for both, two equal tables."""
+    rows = one_trial["per_trial"]
+    for condition in CONDITIONS:
+        free = {t: rows[condition][t][0]["free_motion_rms_N"] for t in PAPER_TABLE_I}
+        assert free["tanh"] > free["abs"] > free["v2"] > free["exp"], (condition, free)
+        assert free["v2"] > 5 * free["exp"], (condition, free)  # exp(u) dwarfs u²
+    assert rows["paper"] != rows["before"]
+
+
 def test_ablation_reports_each_metrics_ranking_under_its_parameters(one_trial):
     sens = one_trial["sensitivity"]
     assert set(sens) == set(SENSITIVITY)
