@@ -135,10 +135,17 @@ def test_imu_frames_are_reported() -> None:
     assert gone.status == "fail" and "`acef doctor --imu PORT --imu-kind wt901`" in gone.fix
 
 
-def test_serial_port_check_always_answers() -> None:
-    check = doctor.check_serial_ports()
-    assert check.status in ("ok", "warn", "fail")
-    assert check.status == "ok" or check.fix
+def test_serial_ports_warn_when_nothing_is_plugged_in_and_pass_on_a_present_port(
+    tmp_path: Path
+) -> None:
+    empty = doctor.check_serial_ports(str(tmp_path))
+    assert empty.status == "warn", empty
+    assert empty.data["ports"] == [] and "plug in the U2D2" in empty.fix
+    with DynamixelEmulator((1, 2, 3)) as emu:
+        (tmp_path / "ttyUSB0").symlink_to(emu.port)  # an adapter appears
+        present = doctor.check_serial_ports(str(tmp_path))
+    assert present.status == "ok", present
+    assert present.data["ports"] == [str(tmp_path / "ttyUSB0")] and present.fix == ""
 
 
 def _suggested_commands(text: str) -> list[str]:

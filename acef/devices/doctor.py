@@ -200,21 +200,23 @@ def check_render() -> Check:
 
 
 # ------------------------------------------------------------------------ serial, files
-def serial_ports() -> list[str]:
-    """USB serial adapters present (U2D2 and most IMU adapters)."""
-    return sorted(glob.glob("/dev/ttyUSB*") + glob.glob("/dev/ttyACM*"))
+def serial_ports(dev: str = "/dev") -> list[str]:
+    """USB serial adapters present (U2D2 and most IMU adapters) under `dev`."""
+    return sorted(glob.glob(f"{dev}/ttyUSB*") + glob.glob(f"{dev}/ttyACM*"))
 
 
 def _port_listing() -> str:
     return ", ".join(serial_ports()) or "none"
 
 
-def check_serial_ports() -> Check:
-    ports = serial_ports()
-    by_id = {os.path.realpath(p): os.path.basename(p) for p in glob.glob("/dev/serial/by-id/*")}
+def check_serial_ports(dev: str = "/dev") -> Check:
+    """`dev` is the device directory (another one in tests, to know what is plugged in)."""
+    ports = serial_ports(dev)
+    by_id = {os.path.realpath(p): os.path.basename(p)
+             for p in glob.glob(f"{dev}/serial/by-id/*")}
     data = {"ports": ports, "by_id": {p: by_id.get(p, "") for p in ports}}
     if not ports:
-        return Check("serial ports", "warn", "no /dev/ttyUSB* or /dev/ttyACM* present",
+        return Check("serial ports", "warn", f"no {dev}/ttyUSB* or {dev}/ttyACM* present",
                      "plug in the U2D2 / IMU adapter and check `dmesg | tail` for the device "
                      "name (on WSL attach it with usbipd)", data)
     denied = [p for p in ports if not os.access(p, os.R_OK | os.W_OK)]
