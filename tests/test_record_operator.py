@@ -4,6 +4,7 @@ stored model; failure causes; `acef dataset info` and `acef dataset view`."""
 from __future__ import annotations
 
 import json
+import re
 
 import mujoco
 import numpy as np
@@ -23,8 +24,7 @@ from acef.robots.scene import ROBOT_PREFIX
 
 def test_the_default_operator_solves_the_task_and_says_so(lift_recording):
     path, printed = lift_recording
-    assert f"{RECORDED_EPISODES} of {RECORDED_EPISODES} episodes succeeded" in printed
-    assert "operator force" in printed
+    assert _summary(printed)["successes"] == str(RECORDED_EPISODES)
     info = dataset_info(path)
     assert info["episodes"] == info["successes"] == RECORDED_EPISODES
     assert info["failures"] == {} and info["dropped_frames"] == 0
@@ -76,13 +76,50 @@ def test_recorded_channels_are_what_the_stored_model_says(lift_recording):
     assert np.abs(frames["force/tracking_error"]).max() > 1e-3  # it did track something
 
 
-def test_a_failed_attempt_is_kept_with_its_cause(tmp_path):
+SUMMARY = re.compile(r"recorded (\d+) episodes \((\d+) frames, (\d+) dropped\) to (.+): "
+                     r"(\d+) of (\d+) successful \(\d+ %\); (\d+) of (\d+) ticks missed "
+                     r"their deadline \((beyond|within) the machine's stall floor of \d+")
+TICK_WARNING = re.compile(r"^tick took \d+ µs of a \d+ µs period", re.MULTILINE)
+
+
+def _summary(stdout: str) -> dict[str, str]:
+    """The fields of `acef record`'s summary, which must be its last line."""
+    last = stdout.strip().splitlines()[-1]
+    match = SUMMARY.match(last)
+    assert match, f"the last line is not the summary: {last!r}"
+    keys = ("episodes", "frames", "dropped", "path", "successes", "attempts", "misses",
+            "ticks", "floor")
+    return dict(zip(keys, match.groups(), strict=True))
+
+
+def test_record_says_one_line_and_counts_the_missed_deadlines_it_does_not_print(tmp_path):
+    """By default: no warning per missed tick on stderr, one summary line on stdout (what was
+    written, the successes, the misses beside the floor); its numbers are the dataset's."""
     out = tmp_path / "d"
     run = acef_cli("record", "--task", "lift", "--episodes", "1", "--max-seconds", "0.5",
-                   "--image-size", "32", "--out", str(out))
+                   "--image-size", "16", "--out", str(out))
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert not TICK_WARNING.search(run.stderr), run.stderr[-2000:]
+    assert len(run.stdout.strip().splitlines()) == 1, run.stdout
+    summary = _summary(run.stdout)
+    info = dataset_info(out)
+    assert summary["path"] == str(out)
+    assert int(summary["episodes"]) == info["episodes"] == 1
+    assert int(summary["frames"]) == info["frames"]
+    assert int(summary["successes"]) == info["successes"] == 0
+    assert int(summary["ticks"]) == 500  # 0.5 s at 1 kHz
+
+
+def test_a_failed_attempt_is_kept_with_its_cause(tmp_path):
+    """With --verbose: the details, the cause, and the loop's warnings as they happen."""
+    out = tmp_path / "d"
+    run = acef_cli("record", "--task", "lift", "--episodes", "1", "--max-seconds", "0.5",
+                   "--image-size", "32", "--out", str(out), "--verbose")
     assert run.returncode == 0, run.stderr[-2000:]
     assert "0 of 1 episodes succeeded" in run.stdout
     assert "failed 1: timed out: never grasped an object" in run.stdout
+    summary = _summary(run.stdout)
+    assert (int(summary["misses"]) > 0) == bool(TICK_WARNING.search(run.stderr))
     info = dataset_info(out)
     assert info["episodes"] == 1 and info["successes"] == 0
     assert info["failures"] == {"timed out: never grasped an object": 1}

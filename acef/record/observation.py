@@ -141,6 +141,15 @@ class HeldSpeed:
         return self.value
 
 
+def camera_option() -> mujoco.MjvOption:
+    """What a recorded or policy camera draws: no sites. The robot files' sites are markers
+    (robosuite's grip-site cylinder is a 10 m green line through the gripper; robosuite hides
+    it in its own cameras), not part of the scene a policy should learn from."""
+    option = mujoco.MjvOption()
+    option.sitegroup[:] = 0
+    return option
+
+
 class StateRenderer:
     """Offscreen images of stored states: restore a `sim/state` row, render each camera.
 
@@ -156,6 +165,7 @@ class StateRenderer:
         self.data = mujoco.MjData(self.model)
         self.cameras = dict(cameras)
         self.renderer: mujoco.Renderer | None = None
+        self.option = camera_option()
         if self.cameras:
             for name in self.cameras.values():
                 self.model.camera(name)  # a clear KeyError now rather than at the first frame
@@ -172,7 +182,7 @@ class StateRenderer:
         restore_state(self.model, self.data, state)
         out = {}
         for key, camera in self.cameras.items():
-            self.renderer.update_scene(self.data, camera=camera)
+            self.renderer.update_scene(self.data, camera=camera, scene_option=self.option)
             out[CAMERA_PREFIX + key] = self.renderer.render()
         return out
 

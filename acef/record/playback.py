@@ -21,8 +21,9 @@ from acef.control.targets import TargetDerivatives
 from acef.errors import InputError
 from acef.processes import start_helper
 from acef.record.hdf5 import DatasetReader
+from acef.record.observation import StateRenderer
 from acef.record.replay import restore_state
-from acef.record.schema import STATE_KEY
+from acef.record.schema import CAMERA_PREFIX, STATE_KEY
 from acef.record.stored_model import load_model_xml
 from acef.record.video import write_video
 from acef.robots.model import TCP_SITE
@@ -42,14 +43,11 @@ def _robot_base(env_args: dict[str, Any]) -> np.ndarray:
 def _render_video(xml: str, states: np.ndarray, camera: str, size: tuple[int, int], path: str,
                   fps: int) -> None:
     """In a spawned process (the caller's GL state does not matter): states to an mp4."""
-    model = mujoco.MjModel.from_xml_string(xml)
-    data = mujoco.MjData(model)
-    images = []
-    with mujoco.Renderer(model, *size) as renderer:
-        for row in states:
-            restore_state(model, data, row)
-            renderer.update_scene(data, camera=camera)
-            images.append(renderer.render())
+    renderer = StateRenderer(xml, {camera: camera}, size)
+    try:
+        images = [renderer.images(row)[CAMERA_PREFIX + camera] for row in states]
+    finally:
+        renderer.close()
     write_video(path, images, fps)
 
 

@@ -49,7 +49,7 @@ import queue
 import threading
 import time
 import traceback
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -68,6 +68,7 @@ SIM_CAMERAS: dict[str, str] = {"agentview": "agentview", "wrist": ROBOT_PREFIX +
 OnFull = Literal["drop", "block"]
 START_TIMEOUT_S = 60.0
 MAX_PENDING: dict[str, int] = {"drop": 256, "block": 4096}  # frames; a frame is a few kB
+REPORT_S = 0.5  # how often the render process says how far it has got
 
 
 class RateGate:
@@ -111,6 +112,7 @@ class RecorderStats:
 
     frames_sent: int = 0
     frames_dropped: int = 0
+    frames_taken: int = 0  # of those sent, how many the render process has dealt with
     waits: int = 0  # times a "block" recorder made the loop wait for the renderer
     add_seconds: list[float] = field(default_factory=list)  # control-thread cost per add()
     render: dict[str, float] = field(default_factory=dict)
@@ -270,8 +272,11 @@ class Recorder:
             self._done.append(payload)
         elif kind == "closed":
             self.stats.render = payload
+        elif kind == "taken":
+            self.stats.frames_taken = payload
         elif kind == "error":
             raise RuntimeError(f"render process failed:\n{payload}")
+            self.stats.frames_taken = self.stats.frames_sent
 
     def poll(self) -> list[EpisodeResult]:
         """Episodes the render process finished since the last call (never waits)."""
@@ -283,11 +288,19 @@ class Recorder:
         done, self._done = self._done, []
         return done
 
-    def close(self, timeout: float | None = None) -> list[EpisodeResult]:
+    @property
+    def frames_waiting(self) -> int:
+        """Frames sent that the render process has not yet rendered (as of its last report,
+        at most `REPORT_S` old)."""
+        return self.stats.frames_sent - self.stats.frames_taken
+
+    def close(self, timeout: float | None = None,
+              waiting: Callable[[int], None] | None = None) -> list[EpisodeResult]:
         """Discard an open episode, let the render process finish the queue, and stop it.
 
         Returns the results not yet returned by `poll`. Waits as long as rendering the queued
-        frames takes unless `timeout` (s) is given; then the process is killed.
+        frames takes unless `timeout` (s) is given; then the process is killed. `waiting` is
+        told how many frames are left to render, about every `REPORT_S` while it waits.
         """
         if self._closed:
             return self.poll()
@@ -304,6 +317,8 @@ class Recorder:
                 self._take((kind, payload))
         finally:
             self._process.join(5.0)
+                if waiting is not None and not self.stats.render:
+                    waiting(self.frames_waiting)
             if self._process.is_alive():
                 self._process.kill()
                 self._process.join()
@@ -365,6 +380,7 @@ def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
         t0 = time.perf_counter()
         if kind == "frame":
             slots.release()
+    taken, reported = 0, time.perf_counter()
         try:
             if kind == "begin":
                 failed, frames = None, 0
@@ -372,6 +388,10 @@ def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
                 if xml is not None and xml != scene_xml:
                     scene.close()
                     scene_xml, scene = xml, StateRenderer(xml, cameras, size)
+            taken += 1
+            if t0 - reported > REPORT_S:
+                results.put(("taken", taken))
+                reported = t0
                 writer.begin_episode(attrs, model_xml=xml)
             elif kind == "frame" and failed is None:
                 t1 = time.perf_counter()

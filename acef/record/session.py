@@ -529,6 +529,50 @@ def _progress(done: int, total: int, wins: int, frames: int, started: float,
     print(("\r" if sys.stderr.isatty() else "") + line, end=end, file=sys.stderr, flush=True)
 
 
+class _Draining:
+    """Says what `record` waits for once the episodes are done: the render process, which
+    runs ~5× slower than the simulation, working through the frames it was sent (on a
+    terminal a line that counts down; otherwise a line every `EVERY_S`)."""
+
+    EVERY_S = 10.0
+
+    def __init__(self) -> None:
+        self.started = time.perf_counter()
+        self.shown: float | None = None
+
+    def __call__(self, left: int) -> None:
+        now = time.perf_counter()
+        tty = sys.stderr.isatty()
+        if not tty and self.shown is not None and now - self.shown < self.EVERY_S:
+            return
+        self.shown = now
+        print(("\r" if tty else "") + f"rendering the {left} remaining frames… "
+              f"({now - self.started:.0f} s)  ", end="" if tty else "\n", file=sys.stderr,
+              flush=True)
+
+    def end(self) -> None:
+        """Close the counting-down line of a terminal."""
+        if self.shown is not None and sys.stderr.isatty():
+            print(file=sys.stderr, flush=True)
+
+
+def record_line(summary: Mapping[str, Any], floor: Mapping[str, Any] | None = None) -> str:
+    """`record_sim`'s summary in one line: what was written, successes, dropped frames and
+    the loop's missed deadlines (beside the machine's stall floor `floor`, a
+    `StallFloor.figure`, where one was measured)."""
+    rate, loop = summary["success_rate"], summary["loop"]
+    misses = f"{loop['deadline_misses']} of {loop['ticks']} ticks missed their deadline"
+    if floor is not None:
+        low, high = floor["floor_ci95"]
+        misses += (f" ({'beyond' if floor['beyond_floor'] else 'within'} the machine's "
+                   f"stall floor of {floor['floor']:.0f}, 95 % {low:.0f}-{high:.0f})")
+    return (f"recorded {summary['episodes']} episodes ({summary['frames']} frames, "
+            f"{summary['dropped_frames']} dropped) to {summary['path']}: "
+            f"{summary['successes']} of {len(summary['outcomes'])} successful "
+            f"({100 * rate['estimate']:.0f} %); {misses}; "
+            f"{summary['wall_seconds']:.0f} s (--verbose: details)")
+
+
 def record_sim(
     robot: str,
     task: str | None,
@@ -604,7 +648,10 @@ def record_sim(
                 _progress(k + 1, episodes, wins, recorder.stats.frames_sent, started, label)
             if successes is not None and wins >= successes:
                 break
-        results.extend(recorder.close())
+        draining = _Draining() if progress else None
+        results.extend(recorder.close(waiting=draining))
+        if draining is not None:
+            draining.end()
     failed = [r.error for r in results if r.error]
     if failed:
         raise RuntimeError(f"{len(failed)} episode(s) failed to record:\n{failed[0]}")
