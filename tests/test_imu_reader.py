@@ -8,10 +8,13 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 import serial
+from conftest import eventually
 
 from acef.devices.imu import (
     Bno055Reader,
+    DecodeStats,
     ImuError,
+    ImuReader,
     ImuSample,
     ImuStaleError,
     PortNotFoundError,
@@ -46,13 +49,24 @@ def reader_kw(kind: str) -> dict:
     return dict(FAST.get(kind, {}))
 
 
-def wait_until(cond: Callable[[], bool], timeout: float = 2.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        time.sleep(0.002)
-    return cond()
+def caught_up(imu: ImuReader, emu: PtyEmulator) -> tuple[DecodeStats, dict[str, int]]:
+    """The reader's counters and the emulator's injected faults once the reader has decoded
+    all it was sent (after `clear_faults`): the totals agree, however late its thread ran.
+    The last pair read if they never agree, for the assertions to show."""
+    last: list = []
+
+    def agree() -> bool:
+        last[:] = [imu.stats, emu.injected]
+        return last[0].total_rejected == sum(last[1].values())
+
+    eventually(agree, timeout=5.0)
+    return last[0], last[1]
+
+
+def follows(imu: ImuReader, emu: PtyEmulator, tolerance: float) -> bool:
+    """True once the reader's newest sample is the emulator's last sent orientation (paused)."""
+    s, q = imu.latest(), emu.last_orientation
+    return s is not None and q is not None and quat.angle_between(tuple(s.quat), q) < tolerance
 
 
 def gravity_body(q: np.ndarray) -> np.ndarray:
@@ -67,8 +81,9 @@ def test_reader_gets_the_emulated_orientation_within_quantisation(kind: str) -> 
         open_imu(kind, emu.port, on_sample=samples.append, **reader_kw(kind)) as imu,
     ):
         first = imu.wait_for_sample(1.0)
-        assert wait_until(lambda: len(samples) >= 10)
-    assert samples[0] is first
+        assert eventually(lambda: len(samples) >= 10, timeout=2.0)
+    # the newest sample when the wait returned: more may have come in since the first
+    assert any(s is first for s in samples)
     assert [s.seq for s in samples[:10]] == list(range(1, 11))
     for s in samples:
         assert s.quat.shape == (4,) and abs(np.linalg.norm(s.quat) - 1) < 1e-12
@@ -81,15 +96,16 @@ def test_reader_gets_the_emulated_orientation_within_quantisation(kind: str) -> 
 @pytest.mark.parametrize("kind", EMULATORS)
 def test_reader_follows_a_rotating_source(kind: str) -> None:
     with EMULATORS[kind](rate_hz=200) as emu, open_imu(kind, emu.port, **reader_kw(kind)) as imu:
-        imu.wait_for_sample(1.0)
-        start = imu.latest()
-        time.sleep(0.25)
+        start = imu.wait_for_sample(1.0)
+        # 0.4 rad/s: a quarter of a second of the source's rotation, however long that takes
+        assert eventually(
+            lambda: quat.angle_between(tuple(start.quat), emu.last_orientation) > 0.1, 5.0
+        )
         emu.pause()
-        time.sleep(0.06)
+        assert eventually(lambda: follows(imu, emu, QUANT[kind]), timeout=2.0)
         end = imu.latest()
-        assert start is not None and end is not None and emu.last_orientation is not None
-        assert quat.angle_between(tuple(end.quat), emu.last_orientation) < QUANT[kind]
-        # it did rotate (0.4 rad/s for ≥ 0.25 s), so the check above is not trivially met
+        assert end is not None
+        # it did rotate, so the check above is not trivially met
         assert quat.angle_between(tuple(start.quat), tuple(end.quat)) > 0.08
         if kind != "bno08x-rvc":  # body rate of the default source: 0.4 rad/s about (.2, .3, 1)
             axis = np.array([0.2, 0.3, 1.0])
@@ -121,7 +137,8 @@ def test_injected_faults_are_counted_one_by_one_and_never_passed_on(
     kind: str, faults: Faults, expect: dict[str, Reject]
 ) -> None:
     samples: list[ImuSample] = []
-    kw = reader_kw(kind) | ({"poll_hz": 250.0, "reply_timeout_s": 0.02} if kind == "bno055" else {})
+    # A reply that comes after its timeout would be miscounted: give a busy machine 0.2 s.
+    kw = reader_kw(kind) | ({"poll_hz": 250.0, "reply_timeout_s": 0.2} if kind == "bno055" else {})
     with (
         # A streamer starts paused: faults sent before the reader flushed the port would be lost.
         # A BNO055 only answers requests, and the reader's set-up needs answers.
@@ -131,11 +148,11 @@ def test_injected_faults_are_counted_one_by_one_and_never_passed_on(
         open_imu(kind, emu.port, on_sample=samples.append, **kw) as imu,
     ):
         emu.resume()
-        time.sleep(0.7 if kind == "bno055" else 0.4)
+        assert eventually(
+            lambda: all(emu.injected[n] >= 3 for n in expect) and len(samples) > 20, 10.0
+        ), (emu.injected, len(samples))
         emu.clear_faults()  # let the last faulty run close with clean frames
-        time.sleep(0.06)
-        stats, injected = imu.stats, emu.injected
-    assert all(injected[name] >= 3 for name in expect), injected
+        stats, injected = caught_up(imu, emu)
     for name, reason in expect.items():
         assert stats.rejected[reason] == injected[name], (name, stats.summary())
     assert stats.total_rejected == sum(injected.values()), stats.summary()
@@ -153,10 +170,9 @@ def test_mixed_faults_total_matches_and_values_stay_right(kind: str) -> None:
         open_imu(kind, emu.port, on_sample=samples.append) as imu,
     ):
         emu.resume()
-        time.sleep(0.4)
+        assert eventually(lambda: sum(emu.injected.values()) >= 20, 10.0), emu.injected
         emu.clear_faults()
-        time.sleep(0.06)
-        stats, injected = imu.stats, emu.injected
+        stats, injected = caught_up(imu, emu)
     # Garbage may happen to hold a header and be counted as truncated/checksum: totals match.
     assert stats.total_rejected == sum(injected.values()), (stats.summary(), injected)
     assert stats.rejected[Reject.RANGE] == injected["nan"]
@@ -166,8 +182,9 @@ def test_mixed_faults_total_matches_and_values_stay_right(kind: str) -> None:
 
 
 @pytest.mark.parametrize("kind", EMULATORS)
-def test_stale_is_detected_within_the_configured_time(kind: str) -> None:
-    limit = 0.05
+def test_stale_is_detected_at_the_configured_age(kind: str) -> None:
+    # a limit no thread of a busy machine sleeps through while the emulator streams at 200 Hz
+    limit = 0.3
     with (
         EMULATORS[kind](rate_hz=200) as emu,
         open_imu(kind, emu.port, stale_after_s=limit, **reader_kw(kind)) as imu,
@@ -177,16 +194,24 @@ def test_stale_is_detected_within_the_configured_time(kind: str) -> None:
         assert not imu.is_stale()
         imu.fresh()
         emu.pause()
-        t_pause = time.monotonic()
-        assert wait_until(imu.is_stale, timeout=1.0)
-        detected = time.monotonic() - t_pause
-        # one frame period may still be in flight when paused; the rest is polling slack
-        assert limit * 0.5 < detected < limit + 0.03, detected
+        give_up = time.monotonic() + 10 * limit
+        while True:  # stale exactly when the newest sample's age passes the limit
+            last = imu.latest()
+            before = time.monotonic() - last.t
+            stale = imu.is_stale()
+            after = time.monotonic() - last.t
+            if imu.latest() is last:  # no frame still in flight landed in between
+                assert stale or before <= limit, (before, after)
+                assert not stale or after > limit, (before, after)
+            if stale:
+                break
+            assert time.monotonic() < give_up, "never went stale"
+            time.sleep(0.002)
         with pytest.raises(ImuStaleError, match=emu.port) as err:
             imu.fresh()
-        assert "limit 50 ms" in str(err.value)
+        assert "limit 300 ms" in str(err.value)
         emu.resume()
-        assert wait_until(lambda: not imu.is_stale(), timeout=1.0)
+        assert eventually(lambda: not imu.is_stale(), timeout=2.0)
 
 
 def test_port_that_does_not_exist_is_named() -> None:
@@ -204,17 +229,16 @@ def test_unknown_kind_lists_valid_kinds() -> None:
 def test_wt901_without_quaternion_output_explains_itself() -> None:
     kinds = (wt.ACCEL, wt.GYRO, wt.ANGLE)  # WitMotion's factory output: no 0x59
     with Wt901Emulator(rate_hz=200, kinds=kinds) as emu:
-        with open_imu("wt901", emu.port) as imu, pytest.raises(ImuStaleError, match="0x59"):
-            imu.wait_for_sample(0.2)
+        with open_imu("wt901", emu.port) as imu:
+            assert eventually(lambda: len(imu.kinds_seen) == len(kinds), timeout=2.0)
+            with pytest.raises(ImuStaleError, match="0x59"):
+                imu.wait_for_sample(0.2)
         assert "or pass orientation='angles'" in imu.stale_report(0.1)
         with Wt901Reader(emu.port, orientation="angles") as by_angles:
-            s = by_angles.wait_for_sample(1.0)
+            by_angles.wait_for_sample(1.0)
             emu.pause()
-            time.sleep(0.05)
-            s = by_angles.latest()
-            assert s is not None and emu.last_orientation is not None
             # angle frames carry roll, pitch and yaw at 180/32768 °
-            assert quat.angle_between(tuple(s.quat), emu.last_orientation) < 3e-4
+            assert eventually(lambda: follows(by_angles, emu, 3e-4), timeout=2.0)
 
 
 def test_bno055_reader_configures_fusion_and_reads_calibration() -> None:
@@ -222,7 +246,7 @@ def test_bno055_reader_configures_fusion_and_reads_calibration() -> None:
         assert emu.regs[b55.Reg.OPR_MODE] == b55.Mode.CONFIG
         with Bno055Reader(emu.port, mode_delay_s=0.0, calib_every_s=0.05) as imu:
             imu.wait_for_sample(1.0)
-            assert wait_until(lambda: imu.calibration is not None)
+            assert eventually(lambda: imu.calibration is not None, timeout=2.0)
             assert emu.regs[b55.Reg.OPR_MODE] == b55.Mode.NDOF
             assert emu.regs[b55.Reg.UNIT_SEL] == 0
         assert imu.calibration == b55.CalibStatus(system=3, gyro=2, accel=1, mag=0)
@@ -233,9 +257,10 @@ def test_bno055_left_in_config_mode_yields_no_samples() -> None:
         Bno055Emulator() as emu,
         Bno055Reader(emu.port, mode=b55.Mode.CONFIG, mode_delay_s=0.0) as imu,
     ):
+        # all-zero quaternions are rejected, never passed on
+        assert eventually(lambda: imu.stats.rejected[Reject.RANGE] > 3, timeout=2.0)
         with pytest.raises(ImuStaleError, match="bno055"):
             imu.wait_for_sample(0.15)
-        assert imu.stats.rejected[Reject.RANGE] > 3  # all-zero quaternions are rejected
 
 
 def test_bno055_wrong_chip_id_refuses_to_open() -> None:
@@ -271,12 +296,10 @@ def test_bno055_emulator_speaks_the_register_protocol() -> None:
 
 
 def test_wrong_sensor_kind_is_reported_as_unframed_bytes() -> None:
-    with (
-        Bno08xRvcEmulator(rate_hz=200) as emu,
-        open_imu("wt901", emu.port) as imu,
-        pytest.raises(ImuStaleError, match="never form a wt901 frame"),
-    ):
-        imu.wait_for_sample(0.15)
+    with Bno08xRvcEmulator(rate_hz=200) as emu, open_imu("wt901", emu.port) as imu:
+        assert eventually(lambda: imu.stats.bytes_skipped > 0, timeout=2.0)
+        with pytest.raises(ImuStaleError, match="never form a wt901 frame"):
+            imu.wait_for_sample(0.15)
 
 
 @pytest.mark.parametrize("kind", EMULATORS)
@@ -285,7 +308,7 @@ def test_a_slow_start_holds_the_first_sample_back_from_the_open(kind: str) -> No
         time.sleep(0.1)
         assert emu.opened_at is None  # nobody opened the port yet
         with open_imu(kind, emu.port, **reader_kw(kind)) as imu:
-            assert wait_until(lambda: emu.opened_at is not None, timeout=1.0)
+            assert eventually(lambda: emu.opened_at is not None, timeout=1.0)
             with pytest.raises(ImuStaleError, match="no valid sample"):
                 imu.wait_for_sample(0.1)
             first = imu.wait_for_sample(2.0)

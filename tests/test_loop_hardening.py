@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import time
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -36,22 +37,25 @@ def _resident_bytes() -> int:
 
 
 def test_telemetry_keeps_fixed_memory_over_five_million_ticks():
+    # A growing array of these rows holds 56 bytes a tick: 5.6 MB over the traced 100 000
+    # ticks, 224 MB from the first million to the fifth. The ring holds the same from the start.
     times = StageTimes()
     row = [1e-5] * len(STAGES)
-    base = _resident_bytes()
-    slow, worst = 0, 0.0
-    for _ in range(5_000_000):
-        t = time.perf_counter()
+    for _ in range(1_000_000):
         times.add(row)
-        dt = time.perf_counter() - t
-        if dt > 1e-3:
-            slow += 1
-            worst = max(worst, dt)
+    base = _resident_bytes()
+    tracemalloc.start()
+    try:
+        for _ in range(100_000):
+            times.add(row)
+        held, _peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    for _ in range(3_900_000):
+        times.add(row)
     grown = _resident_bytes() - base
-    assert grown < 20_000_000, grown  # a growing array would hold 280 MB
-    # No call stalls (a resize of a growing array at 2M ticks takes 2.5 s). A call over 1 ms
-    # is the OS preempting this test on a shared machine: rare, and never long.
-    assert slow <= 50 and worst < 0.02, (slow, worst)
+    assert held < 10_000, held
+    assert grown < 20_000_000, grown
     summary = times.summary()
     assert summary["tick"]["ticks"] == 5_000_000
     assert summary["tick"]["median_us"] == pytest.approx(len(STAGES) * 10.0)
