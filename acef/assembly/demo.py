@@ -188,21 +188,24 @@ def run_demo(
                 system.loop.clock.start()
             log, wall = run_scenario(system, system.duration,
                                      live.publish if live is not None else None)
+            if live is not None:  # the view stays until the demo ends, not just its motion
+                live.hold("demo done: measuring the cue's weight response and writing the "
+                          "summary (the view closes when acef demo ends)")
+            summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
+            telemetry = system.loop.telemetry()
+            summary["stages"] = telemetry.pop("stages")
+            summary["loop"] = telemetry
+            summary["cue"]["weight"] = run_payloads(CueSetup(robot, feedback=config))
+            summary["targets"] = check_targets(target_values(
+                summary["cue"], summary["cue"]["weight"],
+                summary["stability"]["passivity_min_energy_J"]))
+            if out is not None:
+                out.mkdir(parents=True, exist_ok=True)
+                (out / "summary.json").write_text(json.dumps(summary, indent=2))
+                plot(log, summary, out / "demo.png")
         finally:
             if live is not None:
                 live.close()
-    summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
-    telemetry = system.loop.telemetry()
-    summary["stages"] = telemetry.pop("stages")
-    summary["loop"] = telemetry
-    summary["cue"]["weight"] = run_payloads(CueSetup(robot, feedback=config))
-    summary["targets"] = check_targets(target_values(
-        summary["cue"], summary["cue"]["weight"],
-        summary["stability"]["passivity_min_energy_J"]))
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        plot(log, summary, out / "demo.png")
     return summary
 
 

@@ -131,6 +131,13 @@ class LiveView:
         frame.end(self._text)
         return True
 
+    def hold(self, message: str) -> None:
+        """Keep showing the last frame, with `message` on the panel: the session goes on
+        without ticks (its summary), and the view stays connected until `close`."""
+        self.set_status(message=message)
+        self.frame.begin()
+        self.frame.end(self._text)
+
     @property
     def alive(self) -> bool:
         return self.process.is_alive()
