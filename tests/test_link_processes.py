@@ -150,7 +150,13 @@ def assert_robot_safe(server: dict) -> None:
 
 
 def assert_leader_safe(link: dict) -> None:
-    assert link["watchdog"]["worst_good_state_age_armed_ms"] < (STALE_S + RAMP_S) * 1e3
+    """The good state the leader's torque was on with was never older than the budget at a
+    tick that left it on; beyond that, only by the leader's own silence until its next tick
+    (a stalled process cannot let go: on hardware the motors' bus watchdog does). Ages from
+    the states' stamps, not from the watchdog's own bookkeeping."""
+    armed = link["armed_state_age"]
+    assert armed["at_tick_worst_ms"] < (STALE_S + RAMP_S) * 1e3, (armed, link["watchdog"])
+    assert armed["worst_ms"] - armed["leader_gap_ms"] <= armed["at_tick_worst_ms"] + 1e-6, armed
     assert link["leader_stops"] == link["watchdog"]["losses"]
 
 

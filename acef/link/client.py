@@ -69,6 +69,14 @@ class LinkFollower:
         self._tcp = np.zeros(3)
         self._tcp_vel = np.zeros(3)
         self._good_time: float | None = None
+        # The age of the good state the leader's torque was on with, from the state stamps
+        # (not the watchdog's judgement): at the ticks that left the torque on, and really,
+        # until the next tick's decision however long the leader was silent in between (the
+        # watchdog judges only at ticks), with that silence: the leader's own stall.
+        self.armed_age_at_tick = 0.0
+        self.armed_age = 0.0
+        self.armed_gap = 0.0
+        self._armed_at: float | None = None
         self._grip = 0.0
         self._seq = {"cmd": 0, "hello": 0}
         self._handshaking = True
@@ -129,9 +137,15 @@ class LinkFollower:
                 self.sent += 1
             else:
                 self.send_dropped += 1
+        if self._armed_at is not None and self._good_time is not None \
+                and now - self._good_time > self.armed_age:
+            self.armed_age, self.armed_gap = now - self._good_time, now - self._armed_at
         self._read(now, on_refusal=self._refused_in_session)
         self.age.add(max(0.0, now - self.state_time))
         self.watchdog.update(now, self._good_time)
+        self._armed_at = None if self.watchdog.lost else now
+        if self._armed_at is not None and self._good_time is not None:
+            self.armed_age_at_tick = max(self.armed_age_at_tick, now - self._good_time)
         if self.mode == "align" and now >= self._align_report_at:
             self._align_report_at = now + ALIGN_REPORT_EVERY_S
             log.warning("link: the robot waits for the leader to re-align (%.2f rad to go)",
@@ -168,6 +182,9 @@ class LinkFollower:
             "states": self.states.summary(), "states_rejected": self.rejected,
             "commands": {"sent": self.sent, "dropped_at_send": self.send_dropped},
             "refused": dict(self.refused), "watchdog": self.watchdog.summary(),
+            "armed_state_age": {"at_tick_worst_ms": self.armed_age_at_tick * 1e3,
+                                "worst_ms": self.armed_age * 1e3,
+                                "leader_gap_ms": self.armed_gap * 1e3},
             "server": None if welcome is None else {
                 "dt": welcome["dt"], "dead_time_ms": welcome["dead_time_s"] * 1e3,
                 "align_bound_rad": welcome["align_bound_rad"],
