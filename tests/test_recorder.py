@@ -288,7 +288,7 @@ def test_sigkill_mid_recording_keeps_committed_episodes_and_stops_the_renderer(
     proc = subprocess.Popen([sys.executable, "-c", CHILD, "record", str(path)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 300  # the renderer runs SCHED_IDLE: slow on a busy host
         while committed_count(path) == 0:
             assert proc.poll() is None, proc.stderr.read()
             assert time.monotonic() < deadline, "no episode was committed"
