@@ -18,7 +18,9 @@ from __future__ import annotations
 import contextlib
 import multiprocessing.process
 import os
+import signal
 import sys
+import threading
 import types
 from collections.abc import Iterator
 
@@ -76,6 +78,22 @@ def _helper_cpus() -> Iterator[None]:
         os.sched_setaffinity(0, before)
 
 
+@contextlib.contextmanager
+def _no_ctrl_c() -> Iterator[None]:
+    """SIGINT ignored while a child starts: it inherits that, and Python then installs no
+    KeyboardInterrupt handler in it, so Ctrl-C in the terminal (sent to the whole process
+    group) stops only the parent, which closes its helpers in order (the recorder keeps
+    what it committed), and no child prints a traceback."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def start_helper(process: multiprocessing.process.BaseProcess, gl: str | None = None) -> None:
     """Start a spawn-context process with GL backend `gl` (default: the caller's, else egl),
     off the loop's CPU while a `LoopCpu` is held."""
@@ -84,7 +102,7 @@ def start_helper(process: multiprocessing.process.BaseProcess, gl: str | None = 
     main = sys.modules["__main__"]
     sys.modules["__main__"] = types.ModuleType("__main__")
     try:
-        with _helper_cpus():
+        with _helper_cpus(), _no_ctrl_c():
             process.start()
     finally:
         sys.modules["__main__"] = main

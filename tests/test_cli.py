@@ -7,14 +7,19 @@ import dataclasses
 import inspect
 import json
 import os
+import re
+import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
+from acef.assembly.session import HARDWARE_RATE_HZ
 from acef.cli.main import build_parser, run_verb
 from acef.errors import InputError, NonFiniteError
 from acef.feedback import FeedbackConfig
+from acef.record import DatasetReader
 from acef.robots import builtin_robots
 
 
@@ -165,13 +170,13 @@ def test_cli_defaults_are_the_librarys():
         (parsed("train", "d"), defaults(train),
          {"steps": "steps", "out": "out_ckpt", "log_every": "log_every", "device": "device",
           "force": "force", "cameras": "cameras", "privileged": "privileged"}),
-        (parsed("eval", "c"), defaults(evaluate),
+        (parsed("eval", __file__), defaults(evaluate),
          {"task": "task", "episodes": "episodes", "robot": "robot", "seed": "seed",
           "videos": "videos"}),
         (parsed("record", "--out", "d"), defaults(record_sim),
-         {"rate": "rate_hz", "seed": "seed", "velocity_term": "velocity_term",
+         {"record_rate": "rate_hz", "velocity_term": "velocity_term",
           "operator": "operator", "successes": "successes", "max_seconds": "max_seconds"}),
-        (parsed("teleop"), defaults(run_teleop), {"rate": "rate_hz", "imu": "imu_port",
+        (parsed("teleop"), defaults(run_teleop), {"imu": "imu_port",
                                                   "view": "view", "view_host": "view_host",
                                                   "view_port": "view_port",
                                                   "follower": "follower"}),
@@ -187,6 +192,35 @@ def test_cli_defaults_are_the_librarys():
     for cli, library, names in pairs:
         for option, parameter in names.items():
             assert cli[option] == library[parameter], (option, cli[option], library[parameter])
+    # None: chosen when the command runs (teleop's rate: the library's with hardware; record's
+    # seed: 0, or with --resume one past the dataset's last)
+    assert parsed("teleop")["rate"] is None and parsed("record", "--out", "d")["seed"] is None
+    assert defaults(run_teleop)["rate_hz"] == HARDWARE_RATE_HZ and defaults(record_sim)["seed"] == 0
+
+
+def test_ctrl_c_during_record_keeps_the_episodes_and_says_how_many(tmp_path):
+    """Ctrl-C goes to the whole process group (the render process too): the recording stops
+    with exit 130 and one line, no child's traceback, and what it says was saved is there."""
+    out = tmp_path / "data"
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    run = subprocess.Popen([sys.executable, "-m", "acef.cli", "record", "--episodes", "30",
+                            "--max-seconds", "1", "--image-size", "16", "--out", str(out)],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                           start_new_session=True)
+    first = out / "demos.episodes" / "demo_0.hdf5"
+    deadline = time.monotonic() + 300
+    while not first.exists() and run.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert first.exists(), run.communicate(timeout=60)[1][-3000:]
+    os.killpg(run.pid, signal.SIGINT)
+    _, err = run.communicate(timeout=120)
+    assert run.returncode == 130, err[-3000:]
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err[-3000:]
+    saved = re.fullmatch(rf"acef record: stopped by Ctrl-C; (\d+) episodes saved in {out}",
+                         err.strip().splitlines()[-1])
+    assert saved is not None, err[-3000:]
+    with DatasetReader(out) as reader:
+        assert len(reader) == int(saved.group(1)) >= 1
 
 
 def test_the_cli_renders_off_screen_on_a_machine_without_a_display():

@@ -329,7 +329,7 @@ def test_a_bad_bind_address_is_one_line_and_no_hang():
 
 @pytest.mark.parametrize("options, says", [
     (("--view", "web"), "--view web draws a follower simulated in this process"),
-    (("--leader", "/dev/ttyUSB-none", "--glove", "14043"), "does not travel over the link"),
+    (("--leader", "/dev/null", "--glove", "14043"), "does not travel over the link"),
 ])
 def test_what_the_link_cannot_carry_is_refused_in_one_line(options, says):
     result = subprocess.run([sys.executable, "-m", "acef.cli", "teleop", "--follower",

@@ -13,7 +13,7 @@ from acef.view.browser import TerminalSession
 def test_keyboard_episode_controls_save_success_failure_and_discard_without_a_trace(tmp_path):
     out = tmp_path / "data"
     session = TerminalSession(["record", "--input", "keyboard", "--view", "none", "--out",
-                               str(out), "--image-size", "32", "--rate", "50"])
+                               str(out), "--image-size", "32", "--record-rate", "50"])
     try:
         session.wait_for(r"\(home\)")
         session.send("\r")

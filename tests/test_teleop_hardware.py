@@ -106,10 +106,10 @@ def test_teleop_cli_sim_and_missing_calibration():
     assert run.returncode == 0, run.stderr
     assert "ticks" in run.stdout and "ik" in run.stdout
     run = subprocess.run(
-        [sys.executable, "-m", "acef.cli", "teleop", "--leader", "/dev/ttyUSB9",
+        [sys.executable, "-m", "acef.cli", "teleop", "--leader", "/dev/null",
          "--calibration", "/nonexistent/leader.json"],
         capture_output=True, text=True, timeout=60,
     )
     assert run.returncode == 2
-    assert "acef calibrate leader --port /dev/ttyUSB9" in run.stderr
+    assert "acef calibrate leader --port /dev/null" in run.stderr
     assert "torque is off" in run.stderr

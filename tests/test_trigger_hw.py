@@ -188,7 +188,7 @@ def test_teleop_cli_refuses_a_missing_trigger_calibration(tmp_path) -> None:
     )
     path = cal.save(tmp_path / "leader.json")
     run = subprocess.run(
-        [sys.executable, "-m", "acef.cli", "teleop", "--leader", "/dev/ttyUSB9",
+        [sys.executable, "-m", "acef.cli", "teleop", "--leader", "/dev/null",
          "--calibration", str(path), "--trigger-id", "4"],
         capture_output=True, text=True, timeout=120,
     )

@@ -8,7 +8,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from acef.cli.options import add_feedback, add_hand, add_robot, add_view, feedback_config
+from acef.cli.options import (
+    add_feedback,
+    add_hand,
+    add_robot,
+    add_view,
+    feedback_config,
+    folder_out,
+    nonneg_int,
+    positive,
+    positive_int,
+)
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -17,14 +27,16 @@ def register(verbs: argparse._SubParsersAction) -> None:
     demo = verbs.add_parser(
         "demo", help="closed-loop teleoperation with a simulated operator (no hardware)")
     add_robot(demo)
-    demo.add_argument("--seconds", type=float, default=NOMINAL_SECONDS,
+    demo.add_argument("--seconds", type=positive, default=NOMINAL_SECONDS,
                       help="length of the scripted run")
-    demo.add_argument("--out", default="runs/demo", help="folder for summary.json and demo.png")
+    demo.add_argument("--out", type=folder_out, default="runs/demo",
+                      help="folder for summary.json and demo.png")
     add_feedback(demo)
     add_hand(demo)
-    demo.add_argument("--trials", type=int, default=1,
+    demo.add_argument("--trials", type=positive_int, default=1,
                       help="with --hand glove: seeded can-lift trials to run")
-    demo.add_argument("--seed", type=int, default=0, help="with --hand glove: the first seed")
+    demo.add_argument("--seed", type=nonneg_int, default=0,
+                      help="with --hand glove: the first seed")
     add_view(demo)
     demo.set_defaults(run=_demo)
 
@@ -46,10 +58,7 @@ def _glove_demo(args: argparse.Namespace, out: Path) -> int:
     import json
 
     from acef.assembly.dexterous import format_can_lift, run_can_lift
-    from acef.errors import InputError
 
-    if args.trials < 1:
-        raise InputError(f"--trials must be at least 1, got {args.trials}")
     summary = run_can_lift(args.robot, args.trials, args.seed, feedback_config(args))
     print(format_can_lift(summary))
     out.mkdir(parents=True, exist_ok=True)

@@ -5,15 +5,17 @@ from __future__ import annotations
 
 import argparse
 
+from acef.cli.options import positive, tcp_port
+
 
 def register(verbs: argparse._SubParsersAction) -> None:
     emulate = verbs.add_parser("emulate", help="a robot controller emulated in MuJoCo")
     emulate.add_argument("controller", choices=["xarm"])
     emulate.add_argument("--robot", default="xarm7", choices=["xarm6", "xarm7"])
     emulate.add_argument("--host", default="127.0.0.1", help="the address to serve on")
-    emulate.add_argument("--port", type=int, default=50200,
+    emulate.add_argument("--port", type=tcp_port, default=50200,
                          help="the command port (a controller's is 502, which needs root)")
-    emulate.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
+    emulate.add_argument("--seconds", type=positive, help="stop after this long (default: Ctrl-C)")
     emulate.set_defaults(run=_emulate)
 
 

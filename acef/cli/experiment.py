@@ -6,7 +6,18 @@ import argparse
 import importlib
 from pathlib import Path
 
-from acef.cli.options import add_json, add_robot, given, print_json
+from acef.cli.options import (
+    add_json,
+    add_robot,
+    file_in,
+    folder_in,
+    folder_out,
+    given,
+    nonneg_int,
+    positive,
+    positive_int,
+    print_json,
+)
 from acef.experiments import DEFAULT_TRIALS, PAPER_TRIALS
 
 EXPERIMENTS = {
@@ -24,38 +35,78 @@ def register(verbs: argparse._SubParsersAction) -> None:
     experiment = verbs.add_parser(
         "experiment", help="the paper's experiments with simulated operators",
         description="; ".join(f"{k}: {v}" for k, v in EXPERIMENTS.items()))
-    experiment.add_argument("name", choices=list(EXPERIMENTS))
-    add_robot(experiment, default=None)
-    size = experiment.add_mutually_exclusive_group()
-    size.add_argument("--trials", type=int, default=DEFAULT_TRIALS,
-                      help="paired trials per condition")
-    size.add_argument("--paper", action="store_true",
-                      help=f"the paper-sized run: {PAPER_TRIALS} trials per condition "
-                           "(imitation: the paper's 50 demonstrations per condition)")
-    experiment.add_argument("--seed", type=int, default=0)
-    experiment.add_argument("--jobs", type=int, default=1,
+    names = experiment.add_subparsers(dest="name", required=True, metavar="NAME")
+    for name, doc in EXPERIMENTS.items():
+        parser = names.add_parser(name, help=doc, description=doc)
+        if name == "report":
+            _report_options(parser)
+        elif name == "imitation":
+            _imitation_options(parser)
+        else:
+            _design_options(parser, trials_only=name == "ablation")
+        parser.set_defaults(run=_experiment)
+
+
+def _size(parser: argparse.ArgumentParser, paper: str) -> argparse._MutuallyExclusiveGroup:
+    size = parser.add_mutually_exclusive_group()
+    size.add_argument("--paper", action="store_true", help=paper)
+    return size
+
+
+def _design_options(parser: argparse.ArgumentParser, trials_only: bool) -> None:
+    """A device x feedback design (Tables I-III) on paired seeds."""
+    add_robot(parser, default=None)
+    _size(parser, f"the paper-sized run: {PAPER_TRIALS} trials per condition").add_argument(
+        "--trials", type=positive_int, default=DEFAULT_TRIALS, help="paired trials per condition")
+    parser.add_argument("--seed", type=nonneg_int, default=0)
+    if not trials_only:  # the ablation runs one scripted session per trial
+        parser.add_argument("--jobs", type=positive_int, default=1,
                             help="trials run in this many processes (results do not change)")
-    experiment.add_argument("--max-seconds", type=float,
+        parser.add_argument("--max-seconds", type=positive,
                             help="cap on each trial (simulated s; default: the experiment's)")
-    experiment.add_argument("--results",
-                            help="write NAME.json (every trial), NAME.md and NAME.png here; "
-                                 "for `report`: where to read them")
-    experiment.add_argument("--readme", help="report, imitation (with --results): put the "
-                                             "table into this README")
-    add_json(experiment)
-    experiment.add_argument("--demos", type=int, default=10,
-                            help="imitation: demonstrations per condition")
-    experiment.add_argument("--steps", type=int, default=5000, help="imitation: train steps")
-    experiment.add_argument("--episodes", type=int, default=50,
-                            help="imitation: evaluation rollouts per policy")
-    experiment.add_argument("--tasks", default="lift,stack,wipe",
-                            help="imitation: comma-separated tasks of Table III")
-    experiment.add_argument("--config", default="cpu", help="imitation: ACT size (cpu, paper)")
-    experiment.add_argument("--senses", choices=["force", "vision"], default="force",
-                            help="imitation: the operator's senses, the same in both "
-                                 "conditions")
-    experiment.add_argument("--out", default="runs/imitation", help="imitation: work folder")
-    experiment.set_defaults(run=_experiment)
+    parser.add_argument("--results", type=folder_out,
+                        help="write NAME.json (every trial), NAME.md and NAME.png here")
+    add_json(parser)
+
+
+def _imitation_options(parser: argparse.ArgumentParser) -> None:
+    add_robot(parser, default=None)
+    _size(parser, "the paper's 50 demonstrations per condition").add_argument(
+        "--demos", type=positive_int, default=10, help="demonstrations per condition")
+    parser.add_argument("--seed", type=nonneg_int, default=0)
+    parser.add_argument("--steps", type=positive_int, default=5000, help="train steps")
+    parser.add_argument("--episodes", type=positive_int, default=50,
+                        help="evaluation rollouts per policy")
+    parser.add_argument("--tasks", type=_tasks, default="lift,stack,wipe",
+                        help="comma-separated tasks of Table III")
+    parser.add_argument("--config", choices=["cpu", "paper", "tiny"], default="cpu",
+                        help="ACT size (tiny: tests)")
+    parser.add_argument("--senses", choices=["force", "vision"], default="force",
+                        help="the operator's senses, the same in both conditions")
+    parser.add_argument("--out", type=folder_out, default="runs/imitation",
+                        help="work folder")
+    parser.add_argument("--results", type=folder_out,
+                        help="merge the tasks run into DIR/imitation.{json,md}")
+    parser.add_argument("--readme", type=file_in,
+                        help="with --results: put the table into this README")
+    add_json(parser)
+
+
+def _report_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--results", type=folder_in,
+                        help="where the runs were saved (their --results)")
+    parser.add_argument("--readme", type=file_in, help="put the table into this README")
+
+
+def _tasks(text: str) -> str:
+    """An argparse `type`: comma-separated Table III tasks."""
+    from acef.experiments.imitation_results import PAPER
+
+    unknown = [t for t in text.split(",") if t not in PAPER]
+    if unknown or not text:
+        raise argparse.ArgumentTypeError(f"no Table III task {unknown or repr(text)}; valid: "
+                                         f"{', '.join(PAPER)} (comma-separated)")
+    return text
 
 
 def _experiment(args: argparse.Namespace) -> int:
@@ -89,8 +140,6 @@ def _experiment(args: argparse.Namespace) -> int:
         return 0
     if args.name == "report":
         return _report(args)
-    if args.trials < 1 or args.jobs < 1:
-        raise InputError("--trials and --jobs must be at least 1")
     module = importlib.import_module(f"acef.experiments.{args.name}")
     options = given(args, "robot")
     if args.name != "ablation":  # the ablation runs one scripted session per trial

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from acef.cli.options import add_imu_kind, add_json
+from acef.cli.options import add_imu_kind, add_json, file_out, positive_int, tcp_port
 
 DEFAULT_BAUD = 4_000_000
 
@@ -14,8 +14,10 @@ def register(verbs: argparse._SubParsersAction) -> None:
     calibrate.add_argument("what", choices=["leader", "glove"])
     calibrate.add_argument("--port", required=True,
                            help="serial port of the leader; glove: its UDP port on 127.0.0.1")
-    calibrate.add_argument("--baud", type=int, default=DEFAULT_BAUD)
-    calibrate.add_argument("--out", help="calibration file (default: ~/.config/acef/…)")
+    calibrate.add_argument("--baud", type=positive_int, default=DEFAULT_BAUD,
+                           help="the leader's bus baud rate")
+    calibrate.add_argument("--out", type=file_out,
+                           help="calibration file (default: ~/.config/acef/…)")
     calibrate.add_argument("--leader-type", choices=["acef", "joint-copy"], default="acef",
                            help="joint-copy: a replica of --robot, one motor per joint (IDs "
                                 "1..n), calibrated in the robot's home pose")
@@ -29,7 +31,7 @@ def register(verbs: argparse._SubParsersAction) -> None:
     add_imu_kind(doctor)
     doctor.add_argument("--robot-ip", help="a robot controller's address: reachable, firmware, "
                         "mode, state, errors (xArm); RTDE, robot and safety mode (UR)")
-    doctor.add_argument("--robot-port", type=int,
+    doctor.add_argument("--robot-port", type=tcp_port,
                         help="an xArm's command port, if not 502 (an emulator)")
     doctor.add_argument("--robot-kind", choices=["xarm", "ur"], default="xarm",
                         help="the controller at --robot-ip")

@@ -3,9 +3,29 @@
 from __future__ import annotations
 
 import argparse
+import re
 from types import ModuleType
 
-from acef.cli.options import add_json, add_robot, print_json
+from acef.cli.options import (
+    add_json,
+    add_robot,
+    file_in,
+    file_out,
+    folder_out,
+    nonneg_int,
+    positive,
+    positive_int,
+    print_json,
+)
+
+
+def torch_device(text: str) -> str:
+    """An argparse `type`: a torch device name (whether torch can use it is checked when
+    training starts, where torch is imported)."""
+    if not re.fullmatch(r"cpu|cuda(:\d+)?|mps|xpu(:\d+)?", text):
+        raise argparse.ArgumentTypeError(f"wants a torch device such as cpu, cuda or cuda:1, "
+                                         f"got '{text}'")
+    return text
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -14,8 +34,8 @@ def register(verbs: argparse._SubParsersAction) -> None:
                       "channels when it was recorded with feedback on (needs the learn extra)")
     train.add_argument("dir", help="dataset folder (any acef dataset)")
     train.add_argument("--policy", choices=["act"], default="act")
-    train.add_argument("--steps", type=int, default=2000, help="total optimiser steps")
-    train.add_argument("--out", default="policy.pt", help="checkpoint path")
+    train.add_argument("--steps", type=positive_int, default=2000, help="total optimiser steps")
+    train.add_argument("--out", type=file_out, default="policy.pt", help="checkpoint path")
     train.add_argument("--config",
                        help="model size: cpu (default, fits CPU training), paper (the ACT "
                             "paper's size) or tiny (tests); with --resume: the checkpoint's")
@@ -29,23 +49,25 @@ def register(verbs: argparse._SubParsersAction) -> None:
                             "has no such input)")
     train.add_argument("--resume", action="store_true",
                        help="continue the checkpoint at --out exactly")
-    train.add_argument("--log-every", type=int, default=100)
-    train.add_argument("--threads", type=int,
+    train.add_argument("--log-every", type=positive_int, default=100,
+                       help="steps between loss log lines")
+    train.add_argument("--threads", type=positive_int,
                        help="torch's intra-op threads (default: torch's own, one per core; "
                             "1 is often faster for the cpu config on a shared machine)")
-    train.add_argument("--device", default="cpu", help="torch device, e.g. cpu or cuda")
+    train.add_argument("--device", type=torch_device, default="cpu",
+                       help="torch device, e.g. cpu or cuda")
     train.set_defaults(run=_train)
 
     evaluate = verbs.add_parser(
         "eval", help="roll a policy out in simulation on its dataset's task and robot")
-    evaluate.add_argument("ckpt")
-    evaluate.add_argument("--episodes", type=int, default=10)
+    evaluate.add_argument("ckpt", type=file_in, help="a checkpoint written by acef train")
+    evaluate.add_argument("--episodes", type=positive_int, default=10)
     evaluate.add_argument("--task", help="refused unless the checkpoint's (default: it)")
     add_robot(evaluate, default=None)
-    evaluate.add_argument("--seed", type=int, default=100000)
-    evaluate.add_argument("--horizon", type=float,
+    evaluate.add_argument("--seed", type=nonneg_int, default=100000)
+    evaluate.add_argument("--horizon", type=positive,
                           help="seconds per rollout (default: twice the longest demo)")
-    evaluate.add_argument("--videos", default="auto",
+    evaluate.add_argument("--videos", type=folder_out, default="auto",
                           help="folder for the first rollouts' videos (default CKPT_videos)")
     evaluate.add_argument("--no-videos", dest="videos", action="store_const", const=None)
     add_json(evaluate)

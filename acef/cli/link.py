@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from acef.cli.options import add_json, add_robot, print_json
+from acef.cli.options import add_json, add_robot, at_least, positive, print_json, tcp_port
 
 
 def register(verbs: argparse._SubParsersAction) -> None:
@@ -20,18 +20,18 @@ def register(verbs: argparse._SubParsersAction) -> None:
                         help="; ".join(f"{k}: {doc}" for k, doc in BACKENDS.items())
                         + " (README 'Real robots')")
     server.add_argument("--ip", help="a real robot's controller address (--backend)")
-    server.add_argument("--port", type=int,
+    server.add_argument("--port", type=tcp_port,
                         help="its command port, if not the vendor's (an emulator)")
     server.add_argument("--bind", default="tcp://127.0.0.1:5555",
                         help="where to listen (tcp://0.0.0.0:5555: every interface)")
-    server.add_argument("--dead-time-ms", type=float, default=defaults.dead_time_s * 1e3,
+    server.add_argument("--dead-time-ms", type=positive, default=defaults.dead_time_s * 1e3,
                         help="the robot holds when no fresh command came for this long")
-    server.add_argument("--align-bound", type=float, default=defaults.align_bound_rad,
+    server.add_argument("--align-bound", type=positive, default=defaults.align_bound_rad,
                         help="rad: after a hold the robot moves again only once the leader's "
                              "joint targets are this close to where it holds")
-    server.add_argument("--ramp-s", type=float, default=defaults.ramp_s,
+    server.add_argument("--ramp-s", type=at_least(0.0), default=defaults.ramp_s,
                         help="then it ramps from the held pose to the leader's over this long")
-    server.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
+    server.add_argument("--seconds", type=positive, help="stop after this long (default: Ctrl-C)")
     add_json(server)
     server.set_defaults(run=_robot_server)
 

@@ -4,13 +4,118 @@ from the library (a test holds the two equal)."""
 from __future__ import annotations
 
 import argparse
+import glob
 import json
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from acef.feedback.factor import VELOCITY_TERMS
 from acef.feedback.spring import FeedbackConfig
 
 DEFAULT_FEEDBACK = FeedbackConfig()
+MAX_IMAGE_PX = 480  # the scenes' off-screen framebuffer is 640x480 (`acef.robots.scene`)
+
+
+def _number(text: str, kind: type) -> float:
+    try:
+        value = kind(text)
+    except ValueError:
+        what = "a whole number" if kind is int else "a number"
+        raise argparse.ArgumentTypeError(f"wants {what}, got '{text}'") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"wants a finite number, got '{text}'")
+    return value
+
+
+def at_least(low: float, kind: type = float, unit: str = "") -> Callable[[str], Any]:
+    """An argparse `type`: a finite number >= `low` (checked when the command line is read,
+    so a bad value never fails after a whole episode)."""
+
+    def parse(text: str) -> Any:
+        value = _number(text, kind)
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low:g}{unit}, got '{text}'")
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def positive(text: str) -> float:
+    """An argparse `type`: a finite number above 0 (seconds, rates, distances)."""
+    value = _number(text, float)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a number above 0, got '{text}'")
+    return value
+
+
+def between(low: int, high: int, unit: str = "", why: str = "") -> Callable[[str], int]:
+    """An argparse `type`: a whole number in [low, high]."""
+
+    def parse(text: str) -> int:
+        value = int(_number(text, int))
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"must be between {low} and {high}{unit}{why}, got '{text}'")
+        return value
+
+    parse.__name__ = "int"
+    return parse
+
+
+positive_int = at_least(1, int)  # episodes, trials, steps, threads
+nonneg_int = at_least(0, int)  # numpy's generators take no negative seeds
+tcp_port = between(0, 65535, why=" (0: any free port)")
+udp_port = between(1, 65535)
+dynamixel_id = between(0, 252, why=" (a Dynamixel ID)")
+image_px = between(8, MAX_IMAGE_PX, " px")
+
+
+def folder_out(text: str) -> str:
+    """An argparse `type`: a folder to write into (new or existing), not a file."""
+    if Path(text).exists() and not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a file, not a folder: give a folder path")
+    return text
+
+
+def file_out(text: str) -> str:
+    """An argparse `type`: a file to write, not an existing folder."""
+    if Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder: give a file path in it, e.g. "
+                                         f"{Path(text) / 'out'}")
+    return text
+
+
+def file_in(text: str) -> str:
+    """An argparse `type`: an existing file."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} is a folder, not a file")
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"no file {text}")
+    return text
+
+
+def folder_in(text: str) -> str:
+    """An argparse `type`: an existing folder."""
+    if not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(
+            f"{text} is a file, not a folder" if Path(text).exists() else f"no folder {text}")
+    return text
+
+
+def serial_port(text: str) -> str:
+    """An argparse `type`: `sim` or a serial device that exists (checked before any
+    calibration is read, so a missing port is named as such)."""
+    if text == "sim" or os.path.exists(text):
+        return text
+    present = ", ".join(sorted(glob.glob("/dev/ttyUSB*") + glob.glob("/dev/ttyACM*")))
+    raise argparse.ArgumentTypeError(
+        f"serial port {text} does not exist (USB serial devices present: {present or 'none'}"
+        "); plug the device in and check it with 'acef doctor', or use sim")
 
 
 def add_robot(parser: argparse.ArgumentParser, default: str | None = "panda") -> None:
@@ -75,7 +180,7 @@ def add_view(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--view-host", default=LOOPBACK,
                         help="where the web view listens (default loopback only; it has no "
                              "authentication: expose it with e.g. 0.0.0.0 at your own risk)")
-    parser.add_argument("--view-port", type=int, default=0,
+    parser.add_argument("--view-port", type=tcp_port, default=0,
                         help="the web view's port (default: the first free one from 8080)")
 
 
@@ -96,16 +201,48 @@ def add_input(parser: argparse.ArgumentParser) -> None:
 
 
 def task_options(args: argparse.Namespace) -> dict[str, Any]:
-    """`--task-option KEY=VALUE` pairs; values read as JSON where they parse (false, 0.5)."""
-    from acef.errors import InputError
+    """`--task-option KEY=VALUE` pairs, checked against the task's parameters before anything
+    runs; values read as JSON where they parse (false, 0.5, [0.1, 0.2])."""
+    import inspect
 
+    from acef.errors import InputError
+    from acef.sim.tasks import TASKS
+
+    if args.task_option and not args.task:
+        raise InputError("--task-option sets a parameter of a task: add --task T")
+    if not args.task_option:
+        return {}
+    parameters = {name: p.default for name, p in
+                  inspect.signature(TASKS[args.task]).parameters.items() if name != "layout"}
     options: dict[str, Any] = {}
     for item in args.task_option:
-        key, sep, value = item.partition("=")
+        key, sep, text = item.partition("=")
         if not sep or not key:
             raise InputError(f"--task-option wants KEY=VALUE, got '{item}'")
+        if key not in parameters:
+            raise InputError(f"--task-option {key}: {args.task} has no option '{key}'; its "
+                             f"options: {', '.join(parameters)}")
         try:
-            options[key] = json.loads(value)
+            value = json.loads(text)
         except ValueError:
-            options[key] = value
+            value = text
+        default = parameters[key]
+        if default is not None and not _same_kind(value, default):
+            raise InputError(f"--task-option {key}={text}: wants a value like "
+                             f"{json.dumps(default)} (the default)")
+        options[key] = tuple(value) if isinstance(default, tuple) else value
     return options
+
+
+def _same_kind(value: object, default: object) -> bool:
+    """Whether a parsed option value fits the parameter its default shows (bool, number,
+    text, or a list of numbers as long as the default)."""
+    if isinstance(default, bool) or isinstance(value, bool):
+        return isinstance(value, bool) and isinstance(default, bool)
+    if isinstance(default, int | float):
+        return isinstance(value, int | float) and math.isfinite(value) and (
+            isinstance(default, float) or isinstance(value, int))
+    if isinstance(default, tuple):
+        return (isinstance(value, list) and len(value) == len(default)
+                and all(_same_kind(v, d) for v, d in zip(value, default, strict=True)))
+    return isinstance(value, type(default))

@@ -12,8 +12,13 @@ from acef.cli.options import (
     add_robot,
     add_slow_usb,
     add_view,
+    dynamixel_id,
     feedback_config,
+    positive,
     print_json,
+    serial_port,
+    tcp_port,
+    udp_port,
 )
 
 LEADER_TYPES = {"acef": "acef", "joint-copy": "joint_copy"}  # CLI name → library device
@@ -29,32 +34,37 @@ def register(verbs: argparse._SubParsersAction) -> None:
                         help="the follower: sim (simulated) or a real robot in this process "
                              "(README 'Real robots')")
     teleop.add_argument("--ip", help="the real robot's controller address (--backend)")
-    teleop.add_argument("--port", type=int,
+    teleop.add_argument("--port", type=tcp_port,
                         help="the controller's command port, if not the vendor's (an emulator)")
-    teleop.add_argument("--leader", default="sim", help="serial port of the leader, or sim")
+    teleop.add_argument("--leader", type=serial_port, default="sim",
+                        help="serial port of the leader, or sim")
     teleop.add_argument("--leader-type", choices=list(LEADER_TYPES), default="acef",
                         help="acef: the 3-DoF leader with IK and the force cue; joint-copy: a "
                              "GELLO-style replica of the robot, one Dynamixel per joint, read "
                              "only (no IMU, no cue)")
-    teleop.add_argument("--imu", default="sim", help="serial port of the wrist IMU, or sim")
+    teleop.add_argument("--imu", type=serial_port, default="sim",
+                        help="serial port of the wrist IMU, or sim")
     teleop.add_argument("--follower", default="sim",
                         help="the robot: sim (simulated, in this process) or tcp://HOST:PORT "
                              "of an `acef robot-server` on the robot PC")
     add_imu_kind(teleop)
     teleop.add_argument("--calibration", help="leader calibration file (default: ~/.config)")
-    teleop.add_argument("--trigger-id", type=int,
+    teleop.add_argument("--trigger-id", type=dynamixel_id,
                         help="Dynamixel ID of the gripper trigger on the leader's bus")
     teleop.add_argument("--trigger-calibration",
                         help="trigger calibration file (default: next to the leader's, "
                              "<leader stem>.trigger.json)")
-    teleop.add_argument("--glove", type=int, metavar="UDP_PORT",
+    teleop.add_argument("--glove", type=udp_port, metavar="UDP_PORT",
                         help="a glove bridge streaming to this port on 127.0.0.1 drives the "
                              "robot's dexterous hand (e.g. 14043)")
     teleop.add_argument("--hand-calibration",
                         help="glove calibration file (default: ~/.config/acef/…)")
-    teleop.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
-    teleop.add_argument("--rate", type=float, default=HARDWARE_RATE_HZ,
-                        help="loop rate with hardware (Hz; must divide the 1 kHz physics rate)")
+    teleop.add_argument("--seconds", type=positive,
+                        help="stop after this long (default: Ctrl-C)")
+    teleop.add_argument("--rate", type=positive,
+                        help=f"the control loop's rate with a real leader or --input (Hz, "
+                             f"default {HARDWARE_RATE_HZ:g}; must divide the 1 kHz physics "
+                             "rate); the simulated leader runs at the physics rate")
     add_feedback(teleop, default=None)  # on with ACE-F; a joint-copy leader has no cue
     add_slow_usb(teleop)
     add_input(teleop)
@@ -68,12 +78,17 @@ def _teleop(args: argparse.Namespace) -> int:
 
     from acef.assembly.demo import loop_line
     from acef.assembly.person import run_input_teleop
-    from acef.assembly.session import run_teleop
+    from acef.assembly.session import HARDWARE_RATE_HZ, run_teleop
     from acef.cli.link import link_line
     from acef.cli.options import task_options
     from acef.errors import DeviceError, InputError, SafetyStop
     from acef.robots.registry import get_spec
 
+    if args.leader == "sim" and args.input == "leader" and args.rate is not None:
+        raise InputError("--rate sets the loop rate with a real leader (--leader PORT) or "
+                         "--input keyboard|spacemouse; the simulated leader runs at the 1 kHz "
+                         "physics rate: leave out --rate")
+    rate = HARDWARE_RATE_HZ if args.rate is None else args.rate
     if args.leader == "sim" and args.trigger_id is not None:
         raise InputError("--trigger-id needs a real leader (--leader PORT)")
     leader_type = LEADER_TYPES[args.leader_type]
@@ -97,11 +112,11 @@ def _teleop(args: argparse.Namespace) -> int:
     try:
         if args.input != "leader":
             result = run_input_teleop(
-                get_spec(args.robot), args.input, args.seconds, args.rate,
+                get_spec(args.robot), args.input, args.seconds, rate,
                 feedback_config(args), args.task, task_options(args), **view)
         else:
             result = run_teleop(
-                args.robot, args.leader, args.imu, args.imu_kind, args.seconds, args.rate,
+                args.robot, args.leader, args.imu, args.imu_kind, args.seconds, rate,
                 args.calibration, feedback_config(args), trigger_id=args.trigger_id,
                 trigger_calibration=args.trigger_calibration,
                 accept_slow_usb=args.accept_slow_usb, glove_port=args.glove,

@@ -16,6 +16,7 @@ the paper (Stack: 44.4 % = 4 of 9) it is a rate over the failed episodes.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections import Counter
@@ -228,6 +229,10 @@ def evaluate(ckpt: str | Path, episodes: int = 10, task: str | None = None,
     twice the longest demonstration; `videos="auto"` writes the first `n_videos` rollouts
     (both cameras) to `<ckpt>_videos/`, None writes none.
     """
+    if episodes < 1:
+        raise InputError(f"episodes must be at least 1, got {episodes}")
+    if horizon_s is not None and not (math.isfinite(horizon_s) and horizon_s > 0):
+        raise InputError(f"the horizon must be a number of seconds above 0, got {horizon_s}")
     policy = load_policy(ckpt)
     for what, given, trained in (("task", task, policy.task), ("robot", robot, policy.robot)):
         if given is not None and given != trained:

@@ -113,10 +113,44 @@ def save_checkpoint(path: Path, payload: dict[str, Any]) -> None:
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    payload = torch.load(Path(path), map_location="cpu", weights_only=True)
-    if payload.get("format") != FORMAT:
-        raise InputError(f"{path}: not an acef ACT checkpoint (format {payload.get('format')!r})")
+    """A checkpoint `acef train` wrote; any other file (a dataset, a truncated copy, another
+    program's weights) is one clear error, not torch's unpickling traceback."""
+    try:
+        payload = torch.load(Path(path), map_location="cpu", weights_only=True)
+    except (FileNotFoundError, IsADirectoryError, PermissionError):
+        raise
+    except Exception:  # torch raises UnpicklingError, RuntimeError, EOFError, ... (its
+        # message suggests weights_only=False, which would run code from the file)
+        raise InputError(f"{path} is not an acef checkpoint (torch cannot load it); give one "
+                         "written by 'acef train DIR --out CKPT'") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise InputError(f"{path}: not an acef ACT checkpoint (format {found!r}); give one "
+                         "written by 'acef train DIR --out CKPT'")
     return payload
+
+
+def check_device(device: str) -> torch.device:
+    """The torch device to train on, refused at once (before the dataset is read) when this
+    torch cannot use it."""
+    try:
+        where = torch.device(device)
+    except (RuntimeError, ValueError) as exc:
+        raise InputError(f"device '{device}': {exc}; use e.g. cpu or cuda") from None
+    if where.type == "cuda" and not torch.cuda.is_available():
+        build = f"CUDA {torch.version.cuda}" if torch.version.cuda else "no CUDA"
+        raise InputError(f"device '{device}': torch {torch.__version__} ({build}) sees no "
+                         "CUDA GPU here; train with --device cpu")
+    if where.type == "cuda" and where.index is not None \
+            and where.index >= torch.cuda.device_count():
+        raise InputError(f"device '{device}': this machine has {torch.cuda.device_count()} "
+                         "CUDA GPU(s), numbered from 0")
+    if where.type == "mps" and not torch.backends.mps.is_available():
+        raise InputError(f"device '{device}': no Apple GPU (MPS) here; train with --device "
+                         "cpu")
+    if where.type not in ("cpu", "cuda", "mps"):
+        raise InputError(f"device '{device}': acef trains on cpu, cuda or mps")
+    return where
 
 
 def _progress(step: int, total: int, loss: float, started: float) -> None:
@@ -177,6 +211,9 @@ def train(
     tensors (bitwise resume is promised on the CPU: CUDA dropout draws from its own
     generator, which is not checkpointed).
     """
+    if steps < 1:
+        raise InputError(f"steps must be at least 1, got {steps}")
+    where = check_device(device)
     out = Path(out_ckpt)
     meta = dataset_meta(dataset_dir)
     wanted: ACTConfig | None = None
@@ -203,14 +240,15 @@ def train(
                      stats, image_size=cfg.image_size)
     start = int(payload["step"]) if payload is not None else 0
     if start > steps:
-        raise InputError(f"{out} is already at step {start} > {steps}")
+        raise InputError(f"{out} is already at step {start}: resume to a total above it "
+                         f"(--steps {start + steps}), or train a new one (another --out)")
     log = log_path(out)
     if payload is None:
         log.parent.mkdir(parents=True, exist_ok=True)
         log.write_text("")
     with torch_threads(threads):
         return _train(ds, cfg, payload, out, log, start, steps, log_every, save_every,
-                      progress, dataset_dir, torch.device(device), meta)
+                      progress, dataset_dir, where, meta)
 
 
 @contextlib.contextmanager

@@ -89,6 +89,23 @@ def dataset_file(path: str | Path) -> Path:
     return p if p.suffix in (".hdf5", ".h5") else p / DEFAULT_FILE
 
 
+def open_index(file: Path) -> h5py.File:
+    """The index file opened for reading; a damaged one (a truncated copy, not HDF5, no
+    `data` group) is one clear error that says how to get it whole."""
+    try:
+        h5 = h5py.File(file, "r")
+    except OSError as exc:
+        if not file.is_file():
+            raise
+        raise InputError(f"{file} is not a readable HDF5 dataset ({exc}); copy the whole "
+                         f"dataset folder again ({file.name} and {episodes_dir(file).name}/)"
+                         ) from None
+    if "data" not in h5:
+        h5.close()
+        raise InputError(f"{file} holds no robomimic 'data' group: not an acef dataset")
+    return h5
+
+
 def episodes_dir(file: Path) -> Path:
     """Where the episode files of index `file` live (visible, so `cp DIR/*` keeps them)."""
     return file.parent / f"{file.stem}.episodes"
@@ -203,7 +220,7 @@ class DatasetWriter:
     def _recover(self) -> None:
         """Adopt the committed index and delete what a crashed writer left behind."""
         if self.file.exists():
-            with h5py.File(self.file, "r") as f:
+            with open_index(self.file) as f:
                 data = f["data"]
                 stored_env = json.loads(data.attrs["env_args"])
                 if stored_env != self.env_args:
@@ -488,7 +505,7 @@ class DatasetReader:
 
     def __init__(self, path: str | Path):
         self.file = dataset_file(path)
-        self._h5 = h5py.File(self.file, "r")
+        self._h5 = open_index(self.file)
         data = self._h5["data"]
         self.names = sorted(data, key=_demo_number)
         self.env_args: dict[str, Any] = json.loads(data.attrs.get("env_args", "{}"))

@@ -38,7 +38,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from acef.errors import InputError
-from acef.record.hdf5 import DatasetReader
+from acef.record.hdf5 import DatasetReader, dataset_file
 from acef.record.schema import CAMERA_PREFIX, Features, action_keys, is_image
 from acef.record.video import VideoWriter, probe_video
 
@@ -207,6 +207,10 @@ def export_lerobot(
     built in a sibling folder and renamed into place, so `out_dir` is never half written.
     """
     out = Path(out_dir)
+    source = dataset_file(src).parent.resolve()
+    if out.resolve() == source or out.resolve() in source.parents:
+        raise InputError(f"{out} holds the dataset being exported ({src}): export to another "
+                         "folder")
     if out.exists() and not overwrite:
         raise FileExistsError(f"{out} exists (pass overwrite=True to replace it)")
     tmp = out.with_name(f".{out.name}.tmp")

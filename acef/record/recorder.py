@@ -56,7 +56,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from acef.errors import InputError
+from acef.errors import AcefError, InputError
 from acef.processes import LoopCpu, start_helper
 from acef.record.hdf5 import DatasetWriter
 from acef.record.observation import StateRenderer
@@ -182,6 +182,8 @@ class Recorder:
         if kind != "ready":
             self._process.join(5)
             self._loop_cpu.release()
+            if kind == "refused":
+                raise InputError(payload)
             raise RuntimeError(f"the render process did not start: {payload}")
         self.pid: int = int(payload)
 
@@ -270,13 +272,13 @@ class Recorder:
         kind, payload = item
         if kind == "episode":
             self._done.append(payload)
-        elif kind == "closed":
-            self.stats.render = payload
         elif kind == "taken":
             self.stats.frames_taken = payload
+        elif kind == "closed":
+            self.stats.render = payload
+            self.stats.frames_taken = self.stats.frames_sent
         elif kind == "error":
             raise RuntimeError(f"render process failed:\n{payload}")
-            self.stats.frames_taken = self.stats.frames_sent
 
     def poll(self) -> list[EpisodeResult]:
         """Episodes the render process finished since the last call (never waits)."""
@@ -315,13 +317,14 @@ class Recorder:
                 if kind == "error" and not self._process.is_alive():
                     raise RuntimeError(f"render process failed:\n{payload}")
                 self._take((kind, payload))
-        finally:
-            self._process.join(5.0)
                 if waiting is not None and not self.stats.render:
                     waiting(self.frames_waiting)
+        finally:
+            self._process.join(5.0)
             if self._process.is_alive():
                 self._process.kill()
                 self._process.join()
+                self._queue.cancel_join_thread()  # its frames have no reader now: exit anyway
             self._queue.close()
             self._loop_cpu.release()
         done, self._done = self._done, []
@@ -368,11 +371,15 @@ def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
         scene = StateRenderer(scene_xml, cameras, size)
         writer = DatasetWriter(config["path"], config["env_args"], config["model_xml"],
                                features, gzip_level=config["gzip_level"])
+    except AcefError as exc:  # the dataset refused (held by another recorder, other settings)
+        results.put(("refused", str(exc)))
+        return
     except BaseException:
         results.put(("error", traceback.format_exc()))
         return
     results.put(("ready", os.getpid()))
     rendered, render_s, write_s, busy_s = 0, 0.0, 0.0, 0.0
+    taken, reported = 0, time.perf_counter()
     frames = 0  # of the open episode
     failed: str | None = None  # the open episode's error: its frames are skipped, it is dropped
     while (message := inbox.get())[0] != "stop":
@@ -380,7 +387,10 @@ def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
         t0 = time.perf_counter()
         if kind == "frame":
             slots.release()
-    taken, reported = 0, time.perf_counter()
+            taken += 1
+            if t0 - reported > REPORT_S:
+                results.put(("taken", taken))
+                reported = t0
         try:
             if kind == "begin":
                 failed, frames = None, 0
@@ -388,10 +398,6 @@ def _render_main(config: dict[str, Any], inbox: multiprocessing.Queue,
                 if xml is not None and xml != scene_xml:
                     scene.close()
                     scene_xml, scene = xml, StateRenderer(xml, cameras, size)
-            taken += 1
-            if t0 - reported > REPORT_S:
-                results.put(("taken", taken))
-                reported = t0
                 writer.begin_episode(attrs, model_xml=xml)
             elif kind == "frame" and failed is None:
                 t1 = time.perf_counter()
