@@ -12,22 +12,9 @@ import argparse
 import math
 import sys
 from collections.abc import Callable
-from typing import Any, NoReturn
+from typing import Any
 
 from acef.cli.options import add_hand, add_json, print_json
-
-
-class _OneLine(argparse.ArgumentParser):
-    """A bench's parser: a bad value is one line naming the option and the fix, exit 2."""
-
-    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
-        parsed, extras = super().parse_known_args(args, namespace)
-        if extras:  # another bench's option, say: name it here, not at the top
-            self.error(f"unrecognized arguments: {' '.join(extras)}")
-        return parsed, extras
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 def _number(kind: type, low: float, inclusive: bool, example: str) -> Callable[[str], Any]:
@@ -61,16 +48,16 @@ def _fraction(text: str) -> float:
 
 def register(verbs: argparse._SubParsersAction) -> None:
     bench = verbs.add_parser("bench", help="measure the speed of a part")
-    which = bench.add_subparsers(dest="what", required=True, metavar="WHAT",
-                                 parser_class=_OneLine)
+    which = bench.add_subparsers(dest="what", required=True, metavar="WHAT")
     for name, (doc, run, options) in BENCHES.items():
         parser = which.add_parser(name, help=doc, description=doc)
         options(parser)
+        own = [a.dest for a in parser._actions if a.dest != "help"]
         add_json(parser)
         parser.add_argument("--save", metavar="DIR",
                             help="also write DIR/NAME.json (figures + provenance) and "
                                  "DIR/NAME.md (the README's table), e.g. docs/bench")
-        parser.set_defaults(run=_saving(name, run))
+        parser.set_defaults(run=_saving(name, run, own))
     report = which.add_parser("report", help=REPORT_DOC, description=REPORT_DOC)
     report.add_argument("--results", default="docs/bench",
                         help="where the benches saved their results (--save DIR)")
@@ -82,9 +69,10 @@ def register(verbs: argparse._SubParsersAction) -> None:
 REPORT_DOC = "regenerate the README's bench-NAME sections from the saved DIR/NAME.json"
 
 
-def _saving(bench: str, run: Callable[[argparse.Namespace], tuple[str, Any, str]]
-            ) -> Callable[[argparse.Namespace], int]:
-    """Run a bench; print its text (or JSON); with --save, keep the result with provenance."""
+def _saving(bench: str, run: Callable[[argparse.Namespace], tuple[str, Any, str]],
+            own: list[str]) -> Callable[[argparse.Namespace], int]:
+    """Run a bench; print its text (or JSON); with --save, keep the result with provenance
+    and the values of the bench's own options (`own`)."""
 
     def go(args: argparse.Namespace) -> int:
         name, result, text = run(args)
@@ -92,17 +80,12 @@ def _saving(bench: str, run: Callable[[argparse.Namespace], tuple[str, Any, str]
         if args.save:
             from acef.experiments.bench_report import save
 
-            for path in save(bench, name, result, parameters(args), args.save):
+            for path in save(bench, name, result, {k: getattr(args, k) for k in own},
+                             args.save):
                 print(f"wrote {path}", file=sys.stderr)
         return 0
 
     return go
-
-
-def parameters(args: argparse.Namespace) -> dict[str, Any]:
-    """The options the bench ran with (its parser holds only its own)."""
-    return {k: v for k, v in vars(args).items()
-            if k not in ("verb", "what", "run", "json", "save")}
 
 
 def _report(args: argparse.Namespace) -> int:

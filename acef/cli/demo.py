@@ -38,6 +38,9 @@ def register(verbs: argparse._SubParsersAction) -> None:
     demo.add_argument("--seed", type=nonneg_int, default=0,
                       help="with --hand glove: the first seed")
     add_view(demo)
+    demo.add_argument("--save", metavar="DIR",
+                      help="with --hand glove: also write DIR/glove.json (the trials and their "
+                           "provenance) and DIR/glove.md (the README's table), e.g. docs/bench")
     demo.set_defaults(run=_demo)
 
 
@@ -61,6 +64,14 @@ def _glove_demo(args: argparse.Namespace, out: Path) -> int:
 
     summary = run_can_lift(args.robot, args.trials, args.seed, feedback_config(args))
     print(format_can_lift(summary))
+    if args.save:
+        from acef.experiments.bench_report import save
+
+        name = "glove" if args.seed == 0 else f"glove-seed{args.seed}"
+        options = {k: getattr(args, k) for k in ("robot", "trials", "seed", "feedback",
+                                                 "velocity_term")}
+        for path in save("glove", name, summary, options, args.save):
+            print(f"wrote {path}")
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {out / 'summary.json'}")

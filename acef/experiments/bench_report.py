@@ -179,15 +179,25 @@ def link_table(r: dict[str, Any]) -> str:
     ])
 
 
+def _ended(ended_by: str) -> str:
+    """What ended a run, without the exception's class and the advice after it."""
+    if ended_by == "plan":
+        return "the plan's end"
+    what = ended_by.split(": ", 1)[-1]
+    return what.split(";")[0].split(" — ")[0].replace("|", "/")
+
+
 def real_cue_table(rows: list[dict[str, Any]]) -> str:
     out = []
     for r in rows:
         timing, fid, free = r["timing"], r["fidelity"], r["free_motion"]
         onset = timing["onset"]["median_s"]
-        out.append([r["robot"], r["source"], r["ended_by"][:70].replace("|", "/"),
+        felt = ("no contact event" if not timing["events"] else "never felt"
+                if onset is None else f"{onset:.3f} s")
+        out.append([r["robot"], r["source"], _ended(r["ended_by"]),
                     f"{r['seconds']:.1f} s", f"{r['peak_contact_n']:.1f} N",
                     f"{r['peak_rendered_n']:.2f} N",
-                    "never felt" if onset is None else f"{onset:.3f} s",
+                    felt,
                     _num(r["signed_correlation"]["r_pooled"], "+.2f"), _num(fid.get("r"), "+.2f"),
                     f"{_num(free.get('p95_N'))} N"])
     return _rows(["robot", "cue from", "run ended by", "length", "peak contact", "peak cue",

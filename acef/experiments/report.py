@@ -6,7 +6,9 @@ its 95 % interval, the paper's figure as a marker). `readme_table` reads those J
 back and writes the README's summary table, so no figure in the README is ever typed;
 `update_readme` puts it between the README's `<!-- experiments:begin -->` and
 `<!-- experiments:end -->` markers (the imitation experiment, which trains policies, has a
-section of its own: `acef.experiments.imitation_results.save_results`).
+section of its own: `acef.experiments.imitation_results.save_results`). The benches' figure
+sections are filled the same way, through `update_readme`, from their saved results
+(`acef.experiments.bench_report`, `acef bench report`).
 """
 
 from __future__ import annotations

@@ -14,6 +14,10 @@ With `busy_helpers` every other CPU runs a spinning process meanwhile (started a
 recorder's renderer is, off the loop's CPU): a virtual machine whose host cannot run all its
 virtual CPUs at once then steals from the loop's CPU whenever the others are busy, as they
 are while a recording renders its cameras.
+
+`StallFloor` makes this the figure beside a loop's missed deadlines: measured in the same
+run, on the loop's CPU, just before and just after the loop, and scaled to its duration
+(`acef bench tick` and `acef record` print both; the target is no misses beyond the floor).
 """
 
 from __future__ import annotations
