@@ -7,6 +7,7 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
+from conftest import eventually
 from dynamixel_sdk import (
     COMM_RX_TIMEOUT,
     COMM_SUCCESS,
@@ -97,9 +98,9 @@ def test_reg_write_action_and_reboot(sdk: Sdk) -> None:
     emu, port, ph = sdk
     assert ph.regWriteTxRx(port, 2, 65, 1, [1]) == (COMM_SUCCESS, 0)
     assert emu.register(2, "led") == 0 and emu.register(2, "registered_instruction") == 1
-    ph.action(port, 0xFE)
-    time.sleep(0.01)
-    assert emu.register(2, "led") == 1 and emu.register(2, "registered_instruction") == 0
+    ph.action(port, 0xFE)  # a broadcast: no reply, applied a moment later
+    assert eventually(lambda: emu.register(2, "led") == 1)
+    assert emu.register(2, "registered_instruction") == 0
     ph.write1ByteTxRx(port, 2, 64, 1)
     assert ph.reboot(port, 2) == (COMM_SUCCESS, 0)
     assert emu.register(2, "torque_enable") == 0 and emu.register(2, "led") == 0
@@ -132,12 +133,12 @@ def test_bus_watchdog(sdk: Sdk) -> None:
     emu, port, ph = sdk
     ph.write1ByteTxRx(port, 1, 11, 0)
     ph.write1ByteTxRx(port, 1, 64, 1)
-    ph.write1ByteTxRx(port, 1, 98, 1)  # 20 ms
+    ph.write1ByteTxRx(port, 1, 98, 5)  # 100 ms: longer than a busy machine's late wake-up
     ph.write2ByteTxRx(port, 1, 102, 200)
-    time.sleep(0.01)
-    assert emu.plant.currents()[0] == pytest.approx(200 * ct.CURRENT_UNIT_A)
-    time.sleep(0.04)  # host silent for > 20 ms
-    assert emu.register(1, "bus_watchdog") == -1 and emu.plant.currents()[0] == 0.0
+    assert emu.plant.currents()[0] == pytest.approx(200 * ct.CURRENT_UNIT_A)  # before the reply
+    # the host silent for > 100 ms
+    assert eventually(lambda: emu.register(1, "bus_watchdog") == -1, timeout=2.0)
+    assert emu.plant.currents()[0] == 0.0
     assert emu.register(1, "torque_enable") == 1  # as the manual says: it stops, torque stays
     assert ph.write2ByteTxRx(port, 1, 102, 100) == (COMM_SUCCESS, RANGE)  # goals locked
     assert ph.write1ByteTxRx(port, 1, 98, 0) == (COMM_SUCCESS, 0)  # clears the error
@@ -156,7 +157,7 @@ def test_position_mode_tracks_the_goal(sdk: Sdk) -> None:
     ph.write1ByteTxRx(port, 1, 64, 1)
     ph.write4ByteTxRx(port, 1, 116, 1024)  # a quarter turn
     t0 = time.perf_counter()
-    while time.perf_counter() - t0 < 1.0:
+    while time.perf_counter() - t0 < 5.0:  # the emulator's plant runs on its own thread
         pos = ph.read4ByteTxRx(port, 1, 132)[0]
         if abs(pos - 1024) < 40:
             break

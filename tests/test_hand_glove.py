@@ -98,17 +98,22 @@ def test_bad_packets_are_counted_by_reason_and_never_published(glove) -> None:
     assert g.packets_ok == 2 and g.latest().t_device == -5.0
 
 
-def test_stale_within_the_configured_time(glove) -> None:
+def test_stale_at_the_configured_age(glove) -> None:
     g, tx = glove
     with pytest.raises(GloveStaleError, match="no valid packet"):
         g.fresh()
     send(g, tx, encode_packet(1.0, hand(0.2)))
     settle(g, 1)
     t_last = g.latest().t
-    assert not g.is_stale()
-    while not g.is_stale():
+    while True:  # stale exactly when the one packet's age passes the 50 ms limit
+        before = time.monotonic() - t_last
+        stale = g.is_stale()
+        after = time.monotonic() - t_last
+        assert stale or before <= 0.05, (before, after)
+        assert not stale or after > 0.05, (before, after)
+        if stale:
+            break
         time.sleep(0.001)
-    assert 0.05 <= time.monotonic() - t_last < 0.07
     with pytest.raises(GloveStaleError, match="ok=1"):
         g.fresh()
 
