@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable
 from typing import Any
 
-from acef.cli.options import add_hand, add_json, print_json
+from acef.cli.options import add_hand, add_json, folder_out, print_json
 
 
 def _number(kind: type, low: float, inclusive: bool, example: str) -> Callable[[str], Any]:
@@ -54,12 +54,12 @@ def register(verbs: argparse._SubParsersAction) -> None:
         options(parser)
         own = [a.dest for a in parser._actions if a.dest != "help"]
         add_json(parser)
-        parser.add_argument("--save", metavar="DIR",
+        parser.add_argument("--save", metavar="DIR", type=folder_out,
                             help="also write DIR/NAME.json (figures + provenance) and "
                                  "DIR/NAME.md (the README's table), e.g. docs/bench")
         parser.set_defaults(run=_saving(name, run, own))
     report = which.add_parser("report", help=REPORT_DOC, description=REPORT_DOC)
-    report.add_argument("--results", default="docs/bench",
+    report.add_argument("--results", type=folder_out, default="docs/bench",
                         help="where the benches saved their results (--save DIR)")
     report.add_argument("--readme", default="README.md",
                         help="the README whose bench-NAME sections are regenerated")

@@ -27,8 +27,6 @@ def save(bench: str, name: str, result: Any, parameters: dict[str, Any],
          folder: str | Path) -> list[Path]:
     """`DIR/NAME.json` (result + provenance) and `DIR/NAME.md` (its README table)."""
     out = Path(folder)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--save {folder} is a file; give a folder (e.g. docs/bench)")
     out.mkdir(parents=True, exist_ok=True)
     record = {"bench": bench, "provenance": provenance(parameters), "result": result}
     paths = [out / f"{name}.json", out / f"{name}.md"]
