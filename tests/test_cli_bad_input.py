@@ -178,7 +178,7 @@ RUN_CASES = [
     (["teleop", "--input", "keyboard", "--task", "lift", "--task-option", "nokey"],
      "KEY=VALUE"),
     (["experiment", "stacking", "--results", "{file}"], "is a file, not a folder"),
-    (["experiment", "report", "--results", "{nowhere}"], "no folder"),
+    (["experiment", "report", "--results", "{nowhere}"], "no experiment results"),
     (["experiment", "report", "--results", "{folder}", "--readme", "{folder}"],
      "is a folder, not a file"),
     (["experiment", "imitation", "--tasks", "lift,fly"], "no Table III task"),

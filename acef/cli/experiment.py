@@ -10,7 +10,6 @@ from acef.cli.options import (
     add_json,
     add_robot,
     file_in,
-    folder_in,
     folder_out,
     given,
     nonneg_int,
@@ -93,8 +92,7 @@ def _imitation_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _report_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--results", type=folder_in,
-                        help="where the runs were saved (their --results)")
+    parser.add_argument("--results", help="where the runs were saved (their --results)")
     parser.add_argument("--readme", type=file_in, help="put the table into this README")
 
 

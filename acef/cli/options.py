@@ -99,14 +99,6 @@ def file_in(text: str) -> str:
     return text
 
 
-def folder_in(text: str) -> str:
-    """An argparse `type`: an existing folder."""
-    if not Path(text).is_dir():
-        raise argparse.ArgumentTypeError(
-            f"{text} is a file, not a folder" if Path(text).exists() else f"no folder {text}")
-    return text
-
-
 def serial_port(text: str) -> str:
     """An argparse `type`: `sim` or a serial device that exists (checked before any
     calibration is read, so a missing port is named as such)."""
