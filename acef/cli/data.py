@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 
@@ -78,6 +79,9 @@ def register(verbs: argparse._SubParsersAction) -> None:
                              "squeeze starts / saves an episode)")
     add_input(record)
     add_view(record)
+    record.add_argument("--verbose", action="store_true",
+                        help="every figure of the session, and the loop's missed-deadline "
+                             "warnings as they happen (default: one summary line)")
     record.set_defaults(run=_record)
 
     replay = verbs.add_parser("replay", help="restore a recorded episode's states, re-render")
@@ -162,6 +166,8 @@ def _record(args: argparse.Namespace) -> int:
                          "spacemouse); the simulated operator and the leader record the "
                          "task's own settings: leave it out")
     args.seed = _first_seed(args)
+    if not args.verbose:  # counted in the summary instead
+        logging.getLogger("acef.teleop").setLevel(logging.ERROR)
     before = _saved_episodes(args.out)
     try:
         return _record_session(args)
@@ -175,7 +181,7 @@ def _record(args: argparse.Namespace) -> int:
 
 def _record_session(args: argparse.Namespace) -> int:
     from acef.assembly.demo import loop_line
-    from acef.record.session import record_hardware, record_sim
+    from acef.record.session import record_hardware, record_line, record_sim
 
     feedback = args.feedback == "on"
     size = (args.image_size, args.image_size)
@@ -217,25 +223,35 @@ def _record_session(args: argparse.Namespace) -> int:
         raise InputError("--view shows a person's session (--input keyboard|spacemouse or "
                          "--leader PORT); to watch the simulated operator, use "
                          "'acef demo --view web'")
+    from acef.teleop.stalls import StallFloor, floor_line
+
+    floor = StallFloor(busy_helpers=True)
+    print(f"measuring the machine's stall floor ({floor.window_s:.0f} s)…", file=sys.stderr)
+    floor.measure()  # with the other CPUs busy, as the renderer keeps them
     summary = record_sim(
         args.robot, args.task, args.episodes, args.out, feedback=feedback,
         velocity_term=args.velocity_term, rate_hz=args.record_rate, image_size=size,
         seed=args.seed, max_seconds=args.max_seconds, operator=args.operator,
         successes=args.successes, hand_input=args.hand,
     )
-    rate = summary["success_rate"]
-    print(f"{summary['successes']} of {len(summary['outcomes'])} episodes succeeded "
-          f"({100 * rate['estimate']:.0f} %, Wilson 95 % [{100 * rate['low']:.0f}, "
-          f"{100 * rate['high']:.0f}]; operator {summary['operator']})")
-    for cause, count in summary["failures"].items():
-        print(f"  failed {count}: {cause}")
-    print(
-        f"recorded {summary['episodes']} episodes ({summary['frames']} frames) to "
-        f"{summary['path']}; control tick median "
-        f"{summary['tick_us_median']:.0f} µs, p99 {summary['tick_us_p99']:.0f} µs; "
-        f"renderer {summary['render'].get('fps', 0):.1f} frames/s"
-    )
-    print(loop_line(summary["loop"]))
+    print(f"measuring the machine's stall floor ({floor.window_s:.0f} s)…", file=sys.stderr)
+    figure = floor.measure().figure(summary["loop"], summary["tick_us_median"])
+    if args.verbose:
+        rate = summary["success_rate"]
+        print(f"{summary['successes']} of {len(summary['outcomes'])} episodes succeeded "
+              f"({100 * rate['estimate']:.0f} %, Wilson 95 % [{100 * rate['low']:.0f}, "
+              f"{100 * rate['high']:.0f}]; operator {summary['operator']})")
+        for cause, n in summary["failures"].items():
+            print(f"  failed {n}: {cause}")
+        print(
+            f"recorded {summary['episodes']} episodes ({summary['frames']} frames) to "
+            f"{summary['path']}; control tick median "
+            f"{summary['tick_us_median']:.0f} µs, p99 {summary['tick_us_p99']:.0f} µs; "
+            f"renderer {summary['render'].get('fps', 0):.1f} frames/s"
+        )
+        print(loop_line(summary["loop"]))
+        print(floor_line(figure))
+    print(record_line(summary, figure))
     return 0
 
 
