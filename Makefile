@@ -20,9 +20,10 @@ venv: $(BIN)/acef
 demo: venv
 	MUJOCO_GL=egl $(BIN)/acef demo --robot panda --seconds 8 --out runs/demo
 
+# -rs: a skipped test says why, e.g. which Debian package it needs (CI fails it instead).
 test: venv
 	$(BIN)/ruff check acef tests
-	MUJOCO_GL=egl $(BIN)/pytest; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
+	MUJOCO_GL=egl $(BIN)/pytest -rs; rc=$$?; if [ $$rc -eq 5 ]; then echo "no tests collected"; exit 0; fi; exit $$rc
 
 bench: venv
 	$(BIN)/acef bench ik

@@ -50,3 +50,19 @@ def lift_recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]
                    str(RECORDED_IMAGE), "--out", str(out))
     assert run.returncode == 0, run.stderr[-3000:]
     return out, run.stdout
+
+
+def in_ci() -> bool:
+    """True where CI runs the suite (`CI=true`, as `.ci/run` is run)."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def require_system_package(present: bool, missing: str, package: str) -> None:
+    """A test that needs a Debian package: skipped with the line that installs it on a
+    newcomer's machine, failed in CI, where `.ci/run` installs it and the test must run."""
+    if present:
+        return
+    fix = f"{missing}: install it with `sudo apt-get install {package}`"
+    if in_ci():
+        pytest.fail(f"{fix} (CI must run this test; .ci/run installs it)", pytrace=False)
+    pytest.skip(fix)

@@ -1,4 +1,5 @@
-"""The native view (MuJoCo's own window) on a virtual display, when Xvfb is installed."""
+"""The native view (MuJoCo's own window) on a virtual display: Debian's `xvfb`, without which
+the test is skipped, and failed in CI (`.ci/run` installs it)."""
 
 from __future__ import annotations
 
@@ -9,18 +10,16 @@ import time
 
 import numpy as np
 import pytest
+from conftest import require_system_package
 
 from acef.assembly.builder import ScriptedPlan, build_sim_teleop
 from acef.assembly.demo import demo_plan
 from acef.view.live import LiveView
 
-pytestmark = pytest.mark.skipif(
-    shutil.which("Xvfb") is None,
-    reason="no Xvfb: install Debian's xvfb for the native view's test (.ci/run does)")
-
 
 @pytest.fixture
 def display(monkeypatch):
+    require_system_package(shutil.which("Xvfb") is not None, "no Xvfb", "xvfb")
     read, write = os.pipe()
     xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "1024x768x24",
                              "-nolisten", "tcp"], pass_fds=(write,), stderr=subprocess.DEVNULL)

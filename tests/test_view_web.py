@@ -3,7 +3,7 @@ web` in a terminal, the printed URL opened in headless Chromium, keys typed to m
 
 Slow here (the browser parses the model in WebAssembly and draws with software WebGL: from
 ~10 s to ~1 min on a busy 2-core machine), so this is the one browser test, with every wait
-bounded. It needs Debian's `chromium` (CI installs it).
+bounded. It needs Debian's `chromium`: skipped without it, failed in CI (`.ci/run` installs it).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
+from conftest import require_system_package
 
 from acef.view.browser import (
     CHROMIUM,
@@ -24,10 +24,6 @@ from acef.view.browser import (
     wait_for_scene,
 )
 
-pytestmark = pytest.mark.skipif(
-    not Path(CHROMIUM).exists(),
-    reason=f"no {CHROMIUM}: install Debian's chromium (apt-get install chromium; .ci/run does)")
-
 
 def changed(a: np.ndarray, b: np.ndarray) -> float:
     """Share of the scene's pixels that changed visibly between two screenshots."""
@@ -35,7 +31,19 @@ def changed(a: np.ndarray, b: np.ndarray) -> float:
     return float((diff > 40).mean())
 
 
+def moved(page, before: np.ndarray, idle: float, timeout_s: float = 180.0) -> np.ndarray:
+    """The first screenshot whose scene changed from `before` clearly more than the scene
+    flickers at rest, or the last one by the deadline: a busy machine draws late."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        after = pixels(page)
+        if changed(before, after) > max(0.01, 5 * idle) or time.monotonic() > deadline:
+            return after
+        time.sleep(1.0)
+
+
 def test_web_view_shows_the_robot_and_follows_the_keys(tmp_path):
+    require_system_package(Path(CHROMIUM).exists(), f"no {CHROMIUM}", "chromium")
     session = TerminalSession(["teleop", "--input", "keyboard", "--view", "web"])
     try:
         url = URL.search(session.wait_for(URL.pattern, timeout_s=120))[1]
@@ -51,10 +59,11 @@ def test_web_view_shows_the_robot_and_follows_the_keys(tmp_path):
             # the robot (and its ghost target) up 10 cm and 10 cm to its left
             session.send("r" * 20 + "a" * 20, pause_s=0.05)
             session.wait_for(r"\(a\)", count=20)
-            time.sleep(8.0)
-            after = pixels(page, tmp_path / "after.png")
+            after = moved(page, before, changed(before, still))
+            pixels(page, tmp_path / "after.png")
     finally:
         session.close()
     assert changed(before, blank) > 0.5  # a drawn scene, not an empty page
-    moved, idle = changed(before, after), changed(before, still)
-    assert moved > 0.01 and moved > 5 * idle, (moved, idle)
+    shift, idle = changed(before, after), changed(before, still)
+    # the output's last line: where the target and the robot ended, to tell sim from view
+    assert shift > 0.01 and shift > 5 * idle, (shift, idle, session.output[-300:])
