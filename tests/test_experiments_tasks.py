@@ -13,7 +13,6 @@ import pytest
 from acef.experiments import collection, dragging, mopping, stacking
 from acef.experiments.report import load, readme_table, save, update_readme
 from acef.experiments.task_tables import Comparison, Metric, compare, design
-from acef.metrics.intervals import VERDICTS
 
 logging.getLogger("acef.teleop").setLevel(logging.ERROR)
 
@@ -44,13 +43,26 @@ def test_every_condition_and_metric_has_an_interval_and_every_comparison_a_verdi
         for metric in module.METRICS:
             cell = row[metric.key]
             assert cell["method"] == ("wilson" if metric.rate else "bootstrap")
-            assert cell["n"] in (0, 1, 2)
+            seen = [r[metric.key] for r in result["trials_detail"][key]
+                    if r.get(metric.key) is not None]
+            assert cell["n"] == len(seen), (key, metric.key)  # the trials that measured it
+            if seen:
+                mean = np.mean([float(bool(v)) if metric.rate else v for v in seen])
+                assert cell["estimate"] == pytest.approx(mean), (key, metric.key)
+            else:
+                assert cell["estimate"] is None
         assert len(result["trials_detail"][key]) == 2
         assert [r["seed"] for r in result["trials_detail"][key]] == [0, 1]  # paired
     for c in result["comparisons"]:
-        assert c["difference"]["method"] == "paired bootstrap"
-        assert c["verdict"] in (*VERDICTS, None)
-        assert (c["verdict"] is None) == (c["paper_difference"] is None)
+        diff, paper = c["difference"], c["paper_difference"]
+        assert diff["method"] == "paired bootstrap"
+        if paper is None:
+            assert c["verdict"] is None
+        elif paper == 0 or diff["low"] is None or diff["low"] <= 0.0 <= diff["high"]:
+            assert c["verdict"] == "inconclusive", c
+        else:
+            assert c["verdict"] == ("agrees" if (diff["estimate"] > 0) == (paper > 0)
+                                    else "disagrees"), c
     assert result["params"]["max_seconds"] == cap
     json.dumps(result, allow_nan=False)  # every trial, strict JSON (no NaN)
     text = module.format_markdown(result)
