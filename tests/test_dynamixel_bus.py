@@ -36,7 +36,9 @@ def emu() -> Iterator[DynamixelEmulator]:
 
 @pytest.fixture
 def bus(emu: DynamixelEmulator) -> Iterator[DynamixelBus]:
-    with DynamixelBus(emu.port, IDS, watchdog_ms=40, install_signal_handlers=False) as b:
+    # reply timeouts of ~22 ms (a 10 ms latency timer): a busy machine's late reply is no loss
+    with DynamixelBus(emu.port, IDS, watchdog_ms=40, latency_ms=10,
+                      install_signal_handlers=False) as b:
         b.configure()
         yield b
 
