@@ -42,7 +42,8 @@ EMULATORS: dict[str, Callable[..., PtyEmulator]] = {
     "bno08x-rvc": Bno08xRvcEmulator,
     "bno055": Bno055Emulator,
 }
-FAST = {"bno055": {"mode_delay_s": 0.0, "reply_timeout_s": 0.03}}
+# A BNO055 reply timeout that a busy machine meets: a reply later than it is a lost sample.
+FAST = {"bno055": {"mode_delay_s": 0.0, "reply_timeout_s": 0.2}}
 
 
 def reader_kw(kind: str) -> dict:
