@@ -25,8 +25,6 @@ ZERO_IS_BAD = {"--seconds", "--max-seconds", "--horizon", "--rate", "--record-ra
                "--successes", "--threads", "--log-every", "--dead-time-ms", "--align-bound",
                "--eval-episodes", "--eval-every", "--max-steps", "--rounds", "--motors",
                "--baud"}
-# bench.py's parsers belong to another change (one parser per bench, its values checked)
-BENCH_PENDING: set[tuple[str, str]] = set()
 
 
 def _leaves(parser: argparse.ArgumentParser, path: tuple[str, ...] = ()
@@ -55,11 +53,9 @@ def _numeric_cases() -> list:
                 continue  # a path or a name, not a number
             flag = max(action.option_strings, key=len)
             values = BAD_NUMBERS + (("0",) if flag in ZERO_IS_BAD else ())
-            for value in values:
-                marks = ([pytest.mark.xfail(strict=True, reason="bench.py validation pending")]
-                         if (" ".join(path), flag) in BENCH_PENDING else [])
-                cases.append(pytest.param([*path, flag, value], flag,
-                                          id=f"{'-'.join(path)} {flag}={value}", marks=marks))
+            cases.extend(pytest.param([*path, flag, value], flag,
+                                      id=f"{'-'.join(path)} {flag}={value}")
+                         for value in values)
     return cases
 
 
