@@ -29,19 +29,40 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
     )
     path = calibration.save(tmp_path / "leader.json")
     events: list[tuple[str, object]] = []
-    timers: list[threading.Timer] = []
+    seen = threading.Condition()
+    done = threading.Event()
     pid = os.getpid()
+    # a person at the keyboard: record, stop; record again, discard; record, stop; Ctrl-C.
+    # Each key waits for the session to act on the one before (a pause, then the event it
+    # causes): timers fired all at once could land after the session restored the default
+    # handlers on a busy machine, and a SIGUSR1 then kills the test runner itself.
+    script = [(0.3, signal.SIGUSR1, "begin"), (1.0, signal.SIGUSR1, "failure"),
+              (0.3, signal.SIGUSR1, "begin"), (0.4, signal.SIGUSR2, "discard"),
+              (0.3, signal.SIGUSR1, "begin"), (1.0, signal.SIGUSR1, "failure"),
+              (0.5, signal.SIGINT, None)]
+
+    def answered(count: int, answer: str) -> bool:
+        return done.is_set() or (len(events) > count and events[-1][0] == answer)
+
+    def person() -> None:
+        for pause, sig, answer in script:
+            with seen:
+                count = len(events)
+            if done.wait(pause):
+                return
+            os.kill(pid, sig)
+            with seen:
+                if answer and not seen.wait_for(lambda c=count, a=answer: answered(c, a), 60.0):
+                    return
+
+    keys = threading.Thread(target=person, daemon=True)
 
     def on_event(name: str, value: object) -> None:
-        events.append((name, value))
-        if name != "ready":
-            return
-        # a person at the keyboard: record, stop; record again, discard; record, stop
-        for delay, sig in [(0.3, signal.SIGUSR1), (1.3, signal.SIGUSR1), (1.6, signal.SIGUSR1),
-                           (2.0, signal.SIGUSR2), (2.3, signal.SIGUSR1), (3.3, signal.SIGUSR1),
-                           (3.8, signal.SIGINT)]:
-            timers.append(threading.Timer(delay, os.kill, (pid, sig)))
-            timers[-1].start()
+        with seen:
+            events.append((name, value))
+            seen.notify_all()
+        if name == "ready":
+            keys.start()
 
     with DynamixelEmulator((1, 2, 3), plant) as emulator:
         port = emulator.port
@@ -52,8 +73,10 @@ def test_signals_start_stop_and_discard_episodes_on_the_hardware_path(tmp_path):
                 view="none", task="lift", seed=5,
             )
         finally:  # a session that stopped early must not leave signals for the test runner
-            for timer in timers:
-                timer.cancel()
+            done.set()
+            with seen:
+                seen.notify_all()
+            keys.join(timeout=5.0)
         limp = eventually(lambda: torque_enables(emulator) == [0, 0, 0])
     names = [name for name, _ in events]
     assert names[:1] == ["ready"]
