@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import eventually
 
 panda_py = pytest.importorskip("panda_py")
 
@@ -136,7 +137,8 @@ def test_a_joint_velocity_violation_is_caught_on_the_next_step(robot):
     robot.controller.set_stiffness(np.full(7, 80.0))  # what a bad gain would do, by hand
     robot.controller.set_damping(np.zeros(7))
     robot.controller.set_control(robot.q + np.array([0, 0, 0, 0, 0, 1.5, 0]))
-    time.sleep(0.5)  # asynchronous: nothing surfaces until asked
+    # asynchronous: the stand-in's thread stops on the error, which surfaces only when asked
+    assert eventually(lambda: bool(robot.errors), timeout=5.0)
     with pytest.raises(ControllerFault, match="joint_velocity_violation|joint_reflex"):
         follower.step(robot.q, np.zeros(7))
 
