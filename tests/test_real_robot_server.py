@@ -34,16 +34,22 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _robot_server(emu: EmulatorProcess, host: str, bind: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "acef.cli", "robot-server", "--robot", "xarm7", "--backend",
+         "xarm", "--ip", host, "--port", str(emu.address["control_port"]), "--bind", bind,
+         "--dead-time-ms", "1000", "--json"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
 def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operator():
+    """Collision detection off (the arm is held pressing on the table on purpose): the
+    session ends by our SIGTERM alone, so its outcome is one: exit 0 and the summary."""
     host = loopback_host(30003)
     bind = f"tcp://127.0.0.1:{_free_port()}"
-    with EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec="xarm7",
-                         host=host) as emu:
-        server = subprocess.Popen(
-            [sys.executable, "-m", "acef.cli", "robot-server", "--robot", "xarm7", "--backend",
-             "xarm", "--ip", host, "--port", str(emu.address["control_port"]), "--bind", bind,
-             "--dead-time-ms", "1000", "--json"],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    with EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec="xarm7", host=host,
+                         collision_torque=1e9) as emu:
+        server = _robot_server(emu, host, bind)
         try:
             link = LinkFollower(bind, SPEC, RATE_HZ, connect_timeout_s=60.0).connect()
             try:
@@ -72,6 +78,7 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
         finally:
             if server.poll() is None:
                 server.kill()
+                print(server.communicate()[1][-3000:])  # shown if the test failed
         status, truth = emu.call("status"), emu.call("recorded")
     felt = np.array(felt)
     contact = truth[np.linalg.norm(truth[:, 1:4], axis=1) > 5.0]
@@ -83,19 +90,50 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
     assert after.max() > 0.5  # contact: the hand is pushed back, through the link
     assert np.percentile(approach, 95) < 0.5 * after.max()  # just before: it is not
     assert commanded > 500 and status["state"] == 4  # streamed, then stopped
+    assert status["error_code"] == 0, status
+    assert server.returncode == 0 and "Traceback" not in err, err
+    summary = json.loads(out)
+    assert summary["backend"] == "xarm" and summary["sessions"] == 1
+    assert summary["robot_commands"]["fault"] is None
+
+
+def test_a_collision_error_mid_session_ends_the_server_in_one_line_and_the_leader_lets_go():
+    """The controller's collision error (C31) while the leader streams: the server stops the
+    arm and exits 2 on its own with the error in words; the leader's cue fades out."""
+    host = loopback_host(30003)
+    bind = f"tcp://127.0.0.1:{_free_port()}"
+    with EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec="xarm7", host=host) as emu:
+        server = _robot_server(emu, host, bind)
+        try:
+            link = LinkFollower(bind, SPEC, RATE_HZ, connect_timeout_s=60.0).connect()
+            try:
+                loop = sim_operator_on(link, SPEC).loop
+                loop.clock = RateClock(RATE_HZ, realtime=True)
+                loop.clock.start()
+                deadline = time.monotonic() + 60.0
+                while emu.call("status")["servo_commands"] < 200:  # the arm follows
+                    assert time.monotonic() < deadline, "the arm never followed"
+                    for _ in range(50):
+                        loop.tick()
+                emu.call("raise_error", 31)
+                while server.poll() is None or not loop.leader_off:
+                    assert time.monotonic() < deadline, "the server did not stop by itself"
+                    loop.tick()
+                loop.stop()
+            finally:
+                link.close()
+            out, err = server.communicate(timeout=60)
+        finally:
+            if server.poll() is None:
+                server.kill()
+                print(server.communicate()[1][-3000:])  # shown if the test failed
+        status = emu.call("status")
+    assert server.returncode == 2, err
     assert "Traceback" not in err, err
-    if "controller error C31" in err:  # the arm, held on the table, tripped its collision
-        # error: in words (the command thread's line; the CLI's one line too, unless our
-        # SIGTERM came first)
-        assert "acef: error:" not in err or "acef: error: controller error C31" in err, err
-        # exit 2, or our SIGTERM reached it while it was exiting on its own (130: the CLI's
-        # exit on an interrupt)
-        assert server.returncode in (2, 130, -signal.SIGTERM), err
-    else:
-        assert server.returncode == 0, err
-        summary = json.loads(out)
-        assert summary["backend"] == "xarm" and summary["sessions"] == 1
-        assert summary["robot_commands"]["fault"] is None
+    errors = [line for line in err.splitlines() if line.startswith("acef: error:")]
+    assert len(errors) == 1 and errors[0].startswith("acef: error: controller error C31"), err
+    assert status["state"] == 4 and status["error_code"] == 31  # stopped, the error latched
+    assert out == ""  # no summary: the session ended in an error
 
 
 def test_a_real_backend_is_refused_in_words_without_its_address_or_for_another_robot(capsys):
