@@ -221,3 +221,11 @@ def test_as_a_user_runs_it(argv, says):
     assert "Traceback" not in run.stderr
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and says in lines[0], run.stderr
+
+
+@pytest.mark.parametrize("path", [p for p, _ in LEAVES if p[:1] == ("bench",)
+                                  and any("--seconds" in a.option_strings
+                                          for a in dict(LEAVES)[p]._actions)], ids=" ".join)
+def test_a_bench_too_short_to_time_is_refused(capsys, path):
+    line = _one_line_error(capsys, [*path, "--seconds", "0.0001"])
+    assert "--seconds" in line and "at least 0.1 s" in line, line

@@ -9,38 +9,26 @@ README's figure sections from those files (`acef.experiments.bench_report`).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Callable
 from typing import Any
 
-from acef.cli.options import add_hand, add_json, folder_out, print_json
+from acef.cli.options import (
+    add_hand,
+    add_json,
+    at_least,
+    folder_out,
+    positive,
+    positive_int,
+    print_json,
+)
 
-
-def _number(kind: type, low: float, inclusive: bool, example: str) -> Callable[[str], Any]:
-    def parse(text: str) -> Any:
-        try:
-            value = kind(text)
-        except ValueError:
-            value = None
-        ok = value is not None and math.isfinite(value) and (
-            value >= low if inclusive else value > low)
-        if not ok:
-            bound = f"at least {low:g}" if inclusive else f"above {low:g}"
-            raise argparse.ArgumentTypeError(
-                f"wants a finite {'whole ' if kind is int else ''}number {bound}, got "
-                f"{text!r}; e.g. {example}")
-        return value
-
-    return parse
-
-
-SECONDS = _number(float, 0.0, False, "10")
-COUNT = _number(int, 1, True, "3")
+SECONDS = at_least(0.1, unit=" s (shorter runs hold too few samples to time)")
+COUNT = positive_int
 
 
 def _fraction(text: str) -> float:
-    value = _number(float, 0.0, False, "0.8")(text)
+    value = positive(text)
     if value > 1.0:
         raise argparse.ArgumentTypeError(f"is a success rate in (0, 1], got {text!r}; e.g. 0.8")
     return value
@@ -122,7 +110,7 @@ def _bus_options(p: argparse.ArgumentParser) -> None:
     _seconds(p, 10.0, "length of the run, s")
     p.add_argument("--baud", type=COUNT, default=4_000_000, help="baud rate")
     p.add_argument("--motors", type=COUNT, default=3, help="number of motors")
-    p.add_argument("--latency-ms", type=_number(float, 0.0, True, "1"), default=1.0,
+    p.add_argument("--latency-ms", type=at_least(0.0, unit=" ms"), default=1.0,
                    help="emulated USB latency timer (1 ms: a tuned FTDI adapter)")
     p.add_argument("--emulator", choices=["thread", "process"], default="thread",
                    help="run the emulator in a thread or its own process")
