@@ -4,7 +4,9 @@ block's weight, feel a stall, weigh on the balance when numb)."""
 
 from __future__ import annotations
 
+import itertools
 import logging
+import sys
 import types
 
 import mujoco
@@ -14,7 +16,8 @@ import pytest
 from acef.assembly.builder import DEVICES, TaskOperator, build_sim_teleop
 from acef.assembly.trial import run_trial
 from acef.feedback.spring import FeedbackConfig
-from acef.operator.strategies import SENSES, behaviour_for
+from acef.operator.strategies import SENSES, Strategy, behaviour_for
+from acef.operator.strategies.box_stacking import DOUBT_Z, FELT_FLOOR_N
 from acef.sim.cameras import SceneCameras
 from acef.sim.follower import SimFollower
 from acef.sim.tasks import TaskBase, make_task
@@ -36,17 +39,35 @@ def _tick_until(system, done, max_seconds: float) -> None:
     raise AssertionError("condition not reached in time")
 
 
+OPERATOR = "acef.operator"
+
+
 def _everything_held_by(root):
     """Every object `root` can get to: attributes, containers, closures, the frames of its
-    generators (a strategy's locals), bound methods; not modules, classes or a function's
-    globals (those are code, shared by everyone)."""
-    seen, stack = set(), [root]
+    generators (a strategy's locals), bound methods, and the module globals and class
+    attributes of the operator's own code (`acef.operator.*`: a strategy could stash the task
+    there); not other modules, nor classes and functions themselves (code shared by everyone)."""
+    seen, stack, code = set(), [root], set()
+
+    def own_code(name: str | None, namespace) -> None:
+        if name and name.startswith(OPERATOR) and (name, id(namespace)) not in code:
+            code.add((name, id(namespace)))
+            stack.extend(vars(namespace).values())
+
     while stack:
         obj = stack.pop()
         if id(obj) in seen or isinstance(obj, type | types.ModuleType | types.CodeType):
             continue
         seen.add(id(obj))
         yield obj
+        if isinstance(obj, types.FunctionType):
+            own_code(obj.__module__, sys.modules[obj.__module__])
+        elif isinstance(obj, types.GeneratorType) and obj.gi_frame is not None:
+            name = obj.gi_frame.f_globals.get("__name__")
+            own_code(name, sys.modules[name])
+        else:
+            own_code(type(obj).__module__, sys.modules[type(obj).__module__])
+            own_code(type(obj).__module__, type(obj))
         if isinstance(obj, dict):
             stack += list(obj.keys()) + list(obj.values())
         elif isinstance(obj, list | tuple | set | frozenset):
@@ -72,7 +93,7 @@ SIMULATOR = (mujoco.MjModel, mujoco.MjData, mujoco.MjSpec, TaskBase, SimFollower
 
 
 @pytest.mark.parametrize("device", DEVICES)
-def test_the_operator_cannot_reach_the_simulator(device):
+def test_the_operator_cannot_reach_the_simulator(device, monkeypatch):
     """Mid-task (generators suspended, views taken), nothing the operator holds leads to a
     MuJoCo model or data, the task (its hidden masses) or the cameras' source."""
     feedback = FeedbackConfig(enabled=device == "acef")
@@ -84,8 +105,13 @@ def test_the_operator_cannot_reach_the_simulator(device):
     assert any(isinstance(o, types.GeneratorType) for o in held)
     reached = [type(o).__name__ for o in held if isinstance(o, SIMULATOR)]
     assert reached == []
-    # the walk finds the simulator where there is a path to it: from the rig, which has one
+    # the walk finds the simulator where there is a path to it: from the rig, which has one,
+    # and through a global of the operator's code, had a strategy stashed the model there
     assert any(isinstance(o, mujoco.MjData) for o in _everything_held_by(system.rig))
+    strategy = next(o for o in held if isinstance(o, Strategy))
+    monkeypatch.setattr(sys.modules[type(strategy).__module__], "_stash",
+                        {"seen": [system.follower.model]}, raising=False)
+    assert any(isinstance(o, mujoco.MjModel) for o in _everything_held_by(system.operator))
 
 
 @pytest.mark.parametrize("strategy", SENSES)
@@ -143,15 +169,48 @@ def test_views_hide_the_obstacle_and_show_nothing_in_the_dark():
     assert np.linalg.norm(remembered.position - true) < 0.03
 
 
-def test_force_strategy_orders_blocks_by_feel_without_the_scale():
-    """Lift, feel, put back: the order felt is the true one, before any use of the balance.
-    (Seed 5: the person of seed 3 misjudges its two heaviest blocks by -2 and +2 sigma of
-    Weber noise, which the cue before the cue study survived by 3 mN; over seeds 0-7 the
-    felt orders under both cues are the same but for that one.)"""
-    system = _system("box_stacking", "force", seed=5)
-    _tick_until(system, lambda: "felt_order" in system.operator.notes, 60.0)
-    assert system.operator.notes["felt_order"] == system.task.order()
-    assert system.task.metrics()["scale_uses"] == 0
+FEEL_SEEDS = range(6)
+
+
+@pytest.fixture(scope="module")
+def felt_by_seed() -> dict[int, dict]:
+    """Per seed: lift, feel, put back each block until the felt order is noted."""
+    out = {}
+    for seed in FEEL_SEEDS:
+        system = _system("box_stacking", "force", seed=seed)
+        _tick_until(system, lambda s=system: "felt_order" in s.operator.notes, 60.0)
+        notes, task = system.operator.notes, system.task
+        out[seed] = {"felt": notes["felt_weights_N"], "order": notes["felt_order"],
+                     "true": dict(zip(task.blocks, 9.81 * task.masses, strict=True)),
+                     "true_order": task.order(), "weber": system.operator.touch.weber,
+                     "scale_uses": task.metrics()["scale_uses"]}
+    return out
+
+
+def test_force_strategy_settles_by_feel_what_feel_can_tell(felt_by_seed):
+    """Lift, feel, put back, before any use of the balance. Weber noise makes the whole felt
+    order a toss-up where two blocks weigh alike: over seeds 0-5 the persons of seeds 0, 1, 2
+    and 4 get it wrong (the test once used seed 5 alone), all but one of their misordered
+    pairs inside the doubt band, which the balance settles. So what must hold over persons:
+    a pair felt apart by more than DOUBT_Z combined sds (settled by feel, never weighed) is
+    rarely misordered (1 of 23 here: seed 0's block1/block3), and some persons feel the whole
+    order right."""
+    settled, wrong, right_orders = 0, [], []
+    for seed, r in felt_by_seed.items():
+        assert r["scale_uses"] == 0, seed
+        sd = {b: r["weber"] * w + FELT_FLOOR_N for b, w in r["felt"].items()}
+        for a, b in itertools.combinations(r["felt"], 2):
+            wa, wb = r["felt"][a], r["felt"][b]
+            if abs(wa - wb) > DOUBT_Z * float(np.hypot(sd[a], sd[b])):
+                settled += 1
+                if (wa > wb) != (r["true"][a] > r["true"][b]):
+                    wrong.append((seed, a, b))
+        if r["order"] == r["true_order"]:
+            right_orders.append(seed)
+    failing = sorted(set(felt_by_seed) - set(right_orders))
+    assert settled >= 2 * len(felt_by_seed)  # feel does settle most pairs
+    assert 10 * len(wrong) <= settled, (settled, wrong)  # at most one in ten misordered
+    assert len(right_orders) >= 2, f"felt order wrong for seeds {failing}"
 
 
 def test_without_touch_every_comparison_is_a_weighing():
