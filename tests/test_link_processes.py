@@ -150,13 +150,14 @@ def assert_robot_safe(server: dict) -> None:
 
 
 def assert_leader_safe(link: dict) -> None:
-    """The good state the leader's torque was on with was never older than the budget at a
-    tick that left it on; beyond that, only by the leader's own silence until its next tick
-    (a stalled process cannot let go: on hardware the motors' bus watchdog does). Ages from
-    the states' stamps, not from the watchdog's own bookkeeping."""
-    armed = link["armed_state_age"]
-    assert armed["at_tick_worst_ms"] < (STALE_S + RAMP_S) * 1e3, (armed, link["watchdog"])
-    assert armed["worst_ms"] - armed["leader_gap_ms"] <= armed["at_tick_worst_ms"] + 1e-6, armed
+    """The good state the leader's torque was on with was never older than the budget, until
+    the next tick: beyond it only by that tick's lateness (a stalled process cannot let go; on
+    hardware the motors' bus watchdog does). Ages from the states' stamps, not from the
+    watchdog's own bookkeeping; a tick that left the torque on did so a period early."""
+    armed, budget, period = link["armed_state_age"], (STALE_S + RAMP_S) * 1e3, 1.0
+    assert armed["at_tick_worst_ms"] + period < budget, (armed, link["watchdog"])
+    late = max(0.0, armed["leader_gap_ms"] - period)
+    assert armed["worst_ms"] - late < budget, armed
     assert link["leader_stops"] == link["watchdog"]["losses"]
 
 

@@ -47,7 +47,7 @@ class LinkFollower:
         self.dof = spec.dof
         self.dt = 1.0 / rate_hz
         self.connect_timeout_s = connect_timeout_s
-        self.watchdog = CueWatchdog(stale_s, ramp_s)
+        self.watchdog = CueWatchdog(stale_s, ramp_s, tick_s=self.dt)
         self.context = zmq.Context()
         self.socket = leader_socket(self.context, self.address)
         self.client = secrets.token_hex(4)

@@ -4,10 +4,13 @@ The cue is Δee = target − follower TCP; with a stale TCP it is a force about 
 while the newest state in which the robot follows the leader is fresh (younger than
 `stale_s`) the cue is rendered in full; once it is older, the cue fades linearly to zero over
 `ramp_s`, and then the leader must let go (torque off): the leader's torque is off at the
-latest `stale_s + ramp_s` after the last good state. A state saying the robot holds (its own
-watchdog fired: our commands stopped reaching it) counts as no good state. When good states
-return the leader is re-armed and the cue ramps in from zero over `ramp_s`; the robot itself
-only follows again after the operator re-aligned (`acef.link.engage`), so that is when.
+latest `stale_s + ramp_s` after the last good state. The torque a tick leaves on stays on
+until the next tick, so the leader lets go one tick period (`tick_s`) early: a tick on time
+then never leaves the torque on past the budget (a late one only by its lateness). A state
+saying the robot holds (its own watchdog fired: our commands stopped reaching it) counts as
+no good state. When good states return the leader is re-armed and the cue ramps in from
+zero over `ramp_s`; the robot itself only follows again after the operator re-aligned
+(`acef.link.engage`), so that is when.
 
 Times are the leader's clock (`time.perf_counter()`); a state's time is its sender stamp
 moved onto our clock (`RoundTrip.local`), so a state delayed in the network ages as it should.
@@ -25,10 +28,11 @@ RAMP_S = 0.1
 
 
 class CueWatchdog:
-    def __init__(self, stale_s: float = STALE_S, ramp_s: float = RAMP_S):
-        if not (stale_s > 0 and ramp_s > 0):
-            raise ValueError(f"need stale_s > 0 and ramp_s > 0, got {stale_s}, {ramp_s}")
-        self.stale_s, self.ramp_s = stale_s, ramp_s
+    def __init__(self, stale_s: float = STALE_S, ramp_s: float = RAMP_S, tick_s: float = 0.0):
+        if not (stale_s > 0 and ramp_s > 0 and tick_s >= 0):
+            raise ValueError(f"need stale_s > 0, ramp_s > 0 and tick_s >= 0, got {stale_s}, "
+                             f"{ramp_s}, {tick_s}")
+        self.stale_s, self.ramp_s, self.tick_s = stale_s, ramp_s, tick_s
         self.gain = 0.0  # the share of the cue to render now, in [0, 1]
         self.lost = False  # the leader must be torque-off (latched until good states return)
         self._good_until = -math.inf  # our time until which the newest good state is fresh
@@ -62,7 +66,7 @@ class CueWatchdog:
         elif not self._fading:
             self._fading = True
             self.fades += 1
-        fall = min(1.0, (self._good_until + self.ramp_s - now) / self.ramp_s)
+        fall = min(1.0, (self._good_until + self.ramp_s - self.tick_s - now) / self.ramp_s)
         if fall <= 0.0 and not self.lost:
             self.lost = True
             self.losses += 1
