@@ -154,7 +154,8 @@ def assert_leader_safe(link: dict) -> None:
     the next tick: beyond it only by that tick's lateness (a stalled process cannot let go; on
     hardware the motors' bus watchdog does). Ages from the states' stamps, not from the
     watchdog's own bookkeeping; a tick that left the torque on did so a period early."""
-    armed, budget, period = link["armed_state_age"], (STALE_S + RAMP_S) * 1e3, 1.0
+    armed, budget = link["armed_state_age"], (STALE_S + RAMP_S) * 1e3
+    period = 1.0  # ms: the simulated leader ticks at its 1 kHz physics rate
     assert armed["at_tick_worst_ms"] + period < budget, (armed, link["watchdog"])
     late = max(0.0, armed["leader_gap_ms"] - period)
     assert armed["worst_ms"] - late < budget, armed
