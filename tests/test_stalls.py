@@ -11,11 +11,11 @@ import sys
 import pytest
 
 from acef.errors import InputError
+from acef.metrics.intervals import poisson_interval
 from acef.teleop.stalls import (
     StallFloor,
     floor_line,
     measure_stalls,
-    poisson_interval,
     steal_ms,
 )
 

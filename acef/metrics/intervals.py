@@ -49,6 +49,13 @@ def wilson(successes: int, trials: int, level: float = LEVEL) -> Interval:
     return Interval(successes / trials, float(ci.low), float(ci.high), int(trials), "wilson")
 
 
+def poisson_interval(count: int, level: float = LEVEL) -> tuple[float, float]:
+    """The exact (Garwood) interval of a Poisson mean from one `count` (events in a window)."""
+    tail = (1.0 - level) / 2.0
+    low = 0.0 if count == 0 else float(stats.chi2.ppf(tail, 2 * count)) / 2.0
+    return low, float(stats.chi2.ppf(1.0 - tail, 2 * count + 2)) / 2.0
+
+
 def _finite(values: ArrayLike) -> np.ndarray:
     a = np.asarray(values, dtype=float).ravel()
     return a[np.isfinite(a)]

@@ -31,6 +31,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 
 from acef.errors import InputError
+from acef.metrics.intervals import poisson_interval
 from acef.processes import LoopCpu, start_helper
 
 THRESHOLDS_MS = (0.1, 0.5, 0.8, 1.0, 5.0)
@@ -119,15 +120,6 @@ def measure_stalls(seconds: float, thresholds_ms: Sequence[float] = THRESHOLDS_M
     run, gaps = _spin_gaps(seconds, min(thresholds_ms) * 1e-3, clock, busy_helpers)
     return {**run, "stalls": {f"{t:g}": sum(gap > t * 1e-3 for gap in gaps)
                               for t in thresholds_ms}}
-
-
-def poisson_interval(count: int, level: float = 0.95) -> tuple[float, float]:
-    """The exact (Garwood) interval of a Poisson mean from one `count`."""
-    from scipy.stats import chi2
-
-    tail = (1.0 - level) / 2.0
-    low = 0.0 if count == 0 else float(chi2.ppf(tail, 2 * count)) / 2.0
-    return low, float(chi2.ppf(1.0 - tail, 2 * count + 2)) / 2.0
 
 
 class StallFloor:
