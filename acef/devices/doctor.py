@@ -36,6 +36,9 @@ from acef.devices.dynamixel.bus import (
     latency_timer_path,
 )
 from acef.errors import DeviceError
+from acef.feedback.spring import FeedbackConfig
+from acef.leader.arm import LeaderArm
+from acef.leader.capacity import workspace_capacity
 
 Status = Literal["ok", "warn", "fail"]
 
@@ -95,6 +98,7 @@ def run_doctor(
         checks.append(check_render())
     checks.append(check_serial_ports())
     checks.append(check_calibration(calibration_path, leader_port))
+    checks.append(check_leader_capacity())
     if leader_port is not None:
         checks.extend(check_leader(leader_port, leader_ids, leader_baud, rate_seconds))
     if imu_port is not None:
@@ -238,6 +242,28 @@ def check_calibration(path: str | Path | None = None, port: str | None = None) -
                  f"{cal.leader_spec}, motors {list(cal.ids)}, directions "
                  f"{list(cal.directions)}, created {cal.created or '?'}",
                  data=cal.to_dict())
+
+
+def check_leader_capacity(arm: LeaderArm | None = None,
+                          cue_cap: float = FeedbackConfig.max_force) -> Check:
+    """The force the leader (default: the packaged spec) can render at its tip in every
+    direction over the working volume, from its motors' torque limit; a cue cap above the
+    median capacity clips the cue over most of the volume, so it warns."""
+    arm = arm if arm is not None else LeaderArm()
+    cap = workspace_capacity(arm)
+    clipped = cap.fraction_below(cue_cap)
+    detail = (f"min {cap.minimum:.1f} N, median {cap.median:.1f} N over the workspace (XM430 "
+              f"at its torque limit {cap.torque_limit:g} N·m); the {cue_cap:g} N cue cap "
+              f"exceeds it at {clipped:.0%} of the poses")
+    data = {"min_N": cap.minimum, "p5_N": cap.p5, "median_N": cap.median,
+            "worst_tip_m": cap.worst_tip.tolist(), "torque_limit_Nm": cap.torque_limit,
+            "cue_cap_N": cue_cap, "clipped_fraction": clipped, "poses": cap.poses}
+    if cue_cap > cap.median:
+        return Check("leader tip force capacity", "warn", detail,
+                     f"lower the cue cap (FeedbackConfig.max_force) to {cap.median:.1f} N or "
+                     "less, or raise [motor] torque_limit in the leader spec (at most its "
+                     "stall_torque, at the cost of motor heat)", data)
+    return Check("leader tip force capacity", "ok", detail, data=data)
 
 
 # -------------------------------------------------------------------------------- leader
