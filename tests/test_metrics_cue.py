@@ -1,6 +1,7 @@
 """Cue metrics on synthetic signals whose answers are known, and the ranking that makes them
-trustworthy: the real renderer scores above an on/off contact indicator and a sign-mirrored
-renderer, both of which fool a correlation of magnitudes."""
+trustworthy: on synthetic signals they score a proportional cue above an on/off contact
+indicator and a sign-mirrored cue, both of which fool a correlation of magnitudes. (Whether
+the real renderer in the closed loop scores well is a question for a loop test.)"""
 
 from __future__ import annotations
 
@@ -9,14 +10,17 @@ import json
 import numpy as np
 import pytest
 
+from acef.assembly.runlog import RunLog, smoothed
 from acef.metrics.cue import (
     CueParams,
     contact_events,
+    cue_direction,
     cue_report,
     free_motion_force,
     in_contact_fidelity,
     lag_search,
     onset_release,
+    pooled_correlation,
     signed_correlation,
     weight_discrimination,
 )
@@ -51,8 +55,9 @@ def saturate(f: np.ndarray, cap: float = CAP) -> np.ndarray:
     return f * np.minimum(1.0, cap / np.maximum(norm, 1e-12))
 
 
-def real_renderer(contact: np.ndarray, seed: int = 1) -> np.ndarray:
-    """Proportional, 25 ms late, capped (above 44 N), with a little free-motion wobble."""
+def proportional_cue(contact: np.ndarray, seed: int = 1) -> np.ndarray:
+    """A synthetic cue: proportional, 25 ms late, capped (above 44 N), with a little
+    free-motion wobble."""
     wobble = 0.05 * np.sin(np.arange(len(contact)) / FS * 2 * np.pi * 1.3)[:, None]
     noise = 0.02 * np.random.default_rng(seed).standard_normal(contact.shape)
     return saturate(GAIN * delayed(contact, 0.025) + wobble + noise)
@@ -71,8 +76,9 @@ def mirrored(rendered: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="module")
 def signals():
     contact = presses()
-    real = real_renderer(contact)
-    return contact, {"real": real, "on/off": on_off_indicator(contact), "mirror": mirrored(real)}
+    prop = proportional_cue(contact)
+    return contact, {"proportional": prop, "on/off": on_off_indicator(contact),
+                     "mirror": mirrored(prop)}
 
 
 def _score(report: dict) -> float:
@@ -80,11 +86,12 @@ def _score(report: dict) -> float:
     return -np.inf if r is None else r
 
 
-def test_cue_metrics_rank_the_real_renderer_above_both_fakes(signals):
+def test_metrics_rank_a_proportional_cue_above_an_indicator_and_a_mirror(signals):
+    """Synthetic signals only: the metrics can tell these three cues apart."""
     contact, renderers = signals
     reports = {k: cue_report(v, contact, FS, CueParams(cap=CAP)) for k, v in renderers.items()}
-    real, onoff, mirror = (reports[k] for k in ("real", "on/off", "mirror"))
-    # in-contact fidelity is the one figure that ranks the real renderer above both
+    real, onoff, mirror = (reports[k] for k in ("proportional", "on/off", "mirror"))
+    # in-contact fidelity is the one figure that ranks the proportional cue above both
     assert _score(real) > 0.9
     assert _score(real) > _score(onoff) + 0.5
     assert _score(real) > _score(mirror) + 0.5
@@ -97,10 +104,10 @@ def test_cue_metrics_rank_the_real_renderer_above_both_fakes(signals):
 
 def test_a_correlation_of_magnitudes_is_fooled_by_both_fakes(signals):
     """Why the cue metrics exist: the paper-style |F| correlation cannot tell a mirrored cue
-    from the real one, and ranks an on/off indicator as high as a cue that saturates on a
-    hard press (as the demo's drag does)."""
+    from a proportional one, and ranks an on/off indicator as high as a cue that saturates
+    on a hard press (as the demo's drag does)."""
     contact = presses(levels=(60.0, 90.0, 120.0))
-    real = real_renderer(contact)
+    real = proportional_cue(contact)
     r = {k: feedback_correlation(v, contact, FS, max_lag_s=0.1)[0]
          for k, v in (("real", real), ("on/off", on_off_indicator(contact)),
                       ("mirror", mirrored(real)))}
@@ -222,3 +229,144 @@ def test_bad_shapes_are_refused():
         cue_report(np.zeros(10), np.zeros(10), FS)
     with pytest.raises(ValueError, match="same shape"):
         signed_correlation(np.zeros((10, 3)), np.zeros((11, 3)))
+
+
+# --- in-contact fidelity needs enough data ---------------------------------------------------
+
+
+def test_fidelity_of_a_few_samples_is_none_and_says_why():
+    contact = np.zeros((1000, 3))
+    contact[500:504, 2] = [2.0, 4.0, 6.0, 8.0]  # a 4 ms touch: r would be exactly 1
+    out = in_contact_fidelity(0.09 * contact, contact, cap=CAP, fs=FS, min_s=0.5)
+    assert out["r"] is None and out["slope_N_per_N"] is None
+    assert out["r_reason"] == "only 4 in-contact samples below the cap (0.004 s); need >= 0.5 s"
+    assert out["samples"] == 4 and out["samples_used"] == 4
+
+
+def test_fidelity_needs_half_a_second_below_the_cap_at_fs():
+    def press(n: int) -> np.ndarray:
+        c = np.zeros((2000, 3))
+        c[100:100 + n, 2] = np.linspace(2.0, 30.0, n)
+        return c
+
+    short, enough = press(round(0.5 * FS) - 1), press(round(0.5 * FS))
+    assert in_contact_fidelity(0.09 * short, short, cap=CAP, fs=FS)["r"] is None
+    assert in_contact_fidelity(0.09 * enough, enough, cap=CAP, fs=FS)["r"] == pytest.approx(1.0)
+    # the same 500 samples are 0.25 s at 2 kHz: too short there
+    assert in_contact_fidelity(0.09 * enough, enough, cap=CAP, fs=2 * FS)["r"] is None
+    # samples at the cap do not count towards the minimum
+    capped = in_contact_fidelity(saturate(0.2 * enough), enough, cap=CAP, fs=FS)
+    assert capped["samples"] == 500 and capped["samples_used"] < 500 and capped["r"] is None
+
+
+def test_cue_report_applies_the_minimum_from_its_params():
+    contact = np.zeros((3000, 3))
+    contact[1000:1300, 2] = 10.0 + 5.0 * np.sin(np.linspace(0.0, 3.0, 300))  # a 0.3 s press
+    rendered = 0.09 * contact
+    strict = cue_report(rendered, contact, FS, CueParams(cap=CAP))
+    assert strict["fidelity"]["r"] is None and "need >= 0.5 s" in strict["fidelity"]["r_reason"]
+    assert strict["params"]["min_fidelity_s"] == 0.5
+    lenient = cue_report(rendered, contact, FS, CueParams(cap=CAP, min_fidelity_s=0.2))
+    assert lenient["fidelity"]["r"] == pytest.approx(1.0)
+    assert lenient["fidelity"]["r_reason"] is None
+
+
+# --- near-constant series have no correlation ------------------------------------------------
+
+
+def test_a_series_with_rounding_noise_spread_has_no_correlation():
+    contact = presses()
+    flat = np.full(contact.shape, 0.5)
+    flat[:, 2] += 1e-15 * np.sin(np.arange(len(contact)))  # a few ulps of 0.5 N
+    assert np.ptp(flat[:, 2]) > 0.0  # not exactly constant
+    out = signed_correlation(flat, contact)
+    assert out["r_z"] is None and out["r_pooled"] is None
+    assert pooled_correlation(flat, contact) is None
+    # a large force that wanders by a few µN is constant at its scale (relative floor)
+    heavy = np.full(contact.shape, 1e4)
+    heavy[:, 2] += 5e-6 * np.sin(np.arange(len(contact)))
+    assert signed_correlation(heavy, contact)["r_z"] is None
+    # a real but small variation still correlates
+    small = 1e-4 * contact
+    assert signed_correlation(small, contact)["r_z"] == pytest.approx(1.0)
+
+
+# --- the reference contact force is smoothed causally ----------------------------------------
+
+
+def test_the_smoothed_reference_does_not_see_a_step_before_it_happens():
+    k, window = 300, 20
+    step = np.zeros((1000, 3))
+    step[k:, 2] = 10.0
+    out = smoothed(step, window)
+    assert np.all(out[:k] == 0.0)
+    assert out[k, 2] == pytest.approx(10.0 / window)
+    assert out[k + window - 1, 2] == pytest.approx(10.0)
+    # the first samples average what exists
+    ramp = np.arange(10.0)
+    assert smoothed(ramp, 4)[:4] == pytest.approx([0.0, 0.5, 1.0, 1.5])
+    assert smoothed(ramp, 4)[4] == pytest.approx(np.mean(ramp[1:5]))
+
+
+def test_sensed_contact_is_a_trailing_20_ms_average():
+    n, k = 400, 150
+    contact = np.zeros((n, 3))
+    contact[k:, 2] = 8.0
+    zeros3, zeros1 = np.zeros((n, 3)), np.zeros(n)
+    log = RunLog(np.arange(n) / FS, np.array(["x"] * n), zeros3, zeros3, contact, zeros1,
+                 zeros3, zeros3, zeros3, zeros3, zeros1, zeros3, zeros3)
+    sensed = log.sensed_contact(FS)
+    assert np.all(sensed[:k] == 0.0)
+    assert sensed[k + 9, 2] == pytest.approx(8.0 * 10 / 20)  # 20 ms window at 1 kHz
+    assert sensed[k + 19:, 2] == pytest.approx(8.0)
+
+
+# --- the cue's direction -----------------------------------------------------------------------
+
+
+def _about_z(deg: float) -> np.ndarray:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_a_cue_rotated_30_degrees_reports_30_degrees():
+    contact = presses(friction=0.0)[:, [2, 1, 0]]  # presses along x, in the plane z rotates
+    rotated = 0.09 * contact @ _about_z(30.0).T
+    out = cue_direction(rotated, contact)
+    assert out["angle_median_deg"] == pytest.approx(30.0, abs=0.5)
+    assert out["angle_p95_deg"] == pytest.approx(30.0, abs=1.5)
+    report = cue_report(rotated, contact, FS, CueParams(cap=CAP))["direction"]
+    assert report["angle_median_deg"] == pytest.approx(out["angle_median_deg"])
+    assert report["samples"] == out["samples"] > 0
+
+
+def test_a_mirrored_cue_points_against_the_contact():
+    contact = presses(friction=0.0)
+    out = cue_direction(mirrored(0.09 * contact), contact)
+    assert out["angle_median_deg"] == pytest.approx(180.0, abs=1.0)
+    assert cue_direction(0.09 * contact, contact)["angle_median_deg"] == pytest.approx(0.0,
+                                                                                        abs=1.0)
+
+
+def test_direction_counts_only_samples_where_both_are_on():
+    contact = presses(friction=0.0)
+    cue = 0.09 * contact
+    cue[np.linalg.norm(cue, axis=1) <= 0.5] *= -1.0  # unfelt: its wrong way must not count
+    cue[np.linalg.norm(contact, axis=1) > 60.0, 2] *= -1.0  # the 90 N press felt the wrong way
+    contact[100:300, 2], cue[100:300, 2] = 0.5, -1.0  # a felt cue against a brush below 1 N
+    out = cue_direction(cue, contact, contact_on=1.0, rendered_on=0.5)
+    cn = np.linalg.norm(contact, axis=1)
+    both = (cn > 1.0) & (np.linalg.norm(cue, axis=1) > 0.5)
+    assert out["samples"] == int(both.sum()) < int((cn > 1.0).sum())
+    flipped = np.mean(cn[both] > 60.0)
+    assert 0.05 < flipped < 0.5  # so the median stays near 0 and the p95 sees the flip
+    assert out["angle_median_deg"] == pytest.approx(0.0, abs=1.0)
+    assert out["angle_p95_deg"] == pytest.approx(180.0, abs=1.0)
+
+
+def test_direction_without_a_felt_cue_is_none_with_a_reason():
+    contact = presses()
+    out = cue_report(np.zeros_like(contact), contact, FS)["direction"]
+    assert out["angle_median_deg"] is None and out["angle_p95_deg"] is None
+    assert out["samples"] == 0 and "no sample" in out["reason"]
+    json.dumps(out, allow_nan=False)

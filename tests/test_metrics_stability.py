@@ -306,6 +306,27 @@ def test_active_element_shows_negative_energy() -> None:
     assert out["fraction_time_negative"] == 1.0
 
 
+def test_per_axis_passivity_tells_an_active_axis_from_a_passive_one() -> None:
+    """x injects energy (F = -2·v) while y absorbs more (F = 5·v): the total looks passive,
+    the per-axis observer names x as active."""
+    v = np.column_stack([0.1 + 0 * T_P, 0.1 + 0 * T_P, 0 * T_P])
+    force = v * np.array([-2.0, 5.0, 0.0])
+    out = passivity_observer(force, v, FS_P)
+    duration = len(T_P) / FS_P
+    assert out["min_energy_J"] >= 0.0 and out["fraction_time_negative"] == 0.0
+    x, y, z = (out["per_axis"][axis] for axis in ("x", "y", "z"))
+    assert x["min_energy_J"] == pytest.approx(-2.0 * 0.01 * duration)
+    assert x["final_energy_J"] == pytest.approx(-2.0 * 0.01 * duration)
+    assert x["fraction_time_negative"] == 1.0
+    assert y["min_energy_J"] > 0.0 and y["final_energy_J"] == pytest.approx(5.0 * 0.01 * duration)
+    assert z["final_energy_J"] == 0.0
+    assert out["final_energy_J"] == pytest.approx(sum(a["final_energy_J"] for a in (x, y, z)))
+    report = stability_report(FS_P, np.cumsum(v, axis=0) / FS_P, np.zeros_like(v), -force,
+                              np.zeros(len(v)), leader_vel=v)
+    assert report["passivity_x_min_energy_J"] == pytest.approx(x["min_energy_J"])
+    assert report["passivity_y_final_energy_J"] == pytest.approx(y["final_energy_J"])
+
+
 def test_port_energy_is_cumulative() -> None:
     energy = port_energy(np.ones((4, 3)), np.full((4, 3), 0.5), fs=10.0)
     assert energy == pytest.approx([0.15, 0.30, 0.45, 0.60])

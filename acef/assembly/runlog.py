@@ -7,6 +7,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from acef.assembly.builder import SimTeleop
 from acef.teleop.loop import Tick
@@ -33,18 +34,22 @@ class RunLog:
     q: np.ndarray
 
     def sensed_contact(self, fs: float) -> np.ndarray:
-        """The true contact force averaged over 20 ms, as a 50 Hz force sensor reads it."""
+        """The true contact force as a 50 Hz force sensor reads it: each sample the average
+        of the last 20 ms up to and including it (causal, so the reference never knows a
+        contact before it happens)."""
         return smoothed(self.contact_force, max(1, round(CONTACT_WINDOW_S * fs)))
 
 
 def smoothed(signal: np.ndarray, window: int) -> np.ndarray:
-    """Centred moving average along time (the first axis)."""
+    """Trailing moving average along time (the first axis): sample k averages samples
+    k−window+1 … k; the first window−1 samples average the ones that exist so far."""
     if window <= 1:
         return signal
-    kernel = np.ones(window) / window
-    pad = [(window // 2, window - 1 - window // 2)] + [(0, 0)] * (signal.ndim - 1)
-    padded = np.pad(signal, pad, mode="edge")
-    return np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="valid"), 0, padded)
+    x = np.asarray(signal, dtype=float)
+    padded = np.concatenate([np.zeros((window - 1,) + x.shape[1:]), x])
+    total = sliding_window_view(padded, window, axis=0).sum(axis=-1)
+    count = np.minimum(np.arange(1, len(x) + 1), window).reshape((-1,) + (1,) * (x.ndim - 1))
+    return total / count
 
 
 def run_scenario(system: SimTeleop, seconds: float,

@@ -7,6 +7,7 @@ correlation of magnitudes cannot see. Each figure answers one question an operat
 - does it point the right way?          signed per-axis and pooled correlation
 - is it felt early, and let go of?      onset and release delay per contact event
 - does it grow with the contact?        in-contact r and slope below the cap, share at the cap
+- how far off its direction is it?      angle between cue and contact while both are on
 - can I tell a heavy load from a light? weight discrimination (N per kg, smallest mass step)
 - is free motion free?                  rendered force over every non-contact sample
 - how late is it overall?               lag search over a window that leaves the optimum inside
@@ -41,6 +42,7 @@ class CueParams:
     settle_s: float = 0.25  # "away from contact": this long after (or before) any event
     min_lag_s: float = -0.05
     max_lag_s: float = 0.5
+    min_fidelity_s: float = 0.5  # in-contact r needs this much data below the cap
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -66,12 +68,27 @@ def _norm(x: FloatArray) -> FloatArray:
     return np.sqrt(np.einsum("ij,ij->i", x, x))
 
 
+# A series varies only if its spread (standard deviation) exceeds both floors. The absolute
+# one is in newtons: 1 µN is three orders below any force sensor's resolution, yet six above
+# the rounding noise of float64 arithmetic on forces of a few hundred newtons. The relative one
+# covers large values: float64 rounding is ~1e-16 of the scale per operation, so 1e-9 leaves
+# room for a million accumulated roundings. Below either, r would correlate rounding noise.
+SPREAD_ABS_N = 1e-6
+SPREAD_REL = 1e-9
+
+
+def _varies(x: FloatArray) -> bool:
+    """Whether a force series (any shape, time on axis 0) has a spread above rounding noise:
+    total standard deviation over the axes above SPREAD_ABS_N and SPREAD_REL·max|x|."""
+    spread = float(np.sqrt(np.sum(np.var(x, axis=0))))
+    scale = float(np.abs(x).max()) if x.size else 0.0
+    return spread > max(SPREAD_ABS_N, SPREAD_REL * scale)
+
+
 def _pearson(x: FloatArray, y: FloatArray) -> float | None:
-    """Pearson r of two series, or None where it is undefined (fewer than 3 samples, or a
-    series without variation)."""
-    if x.size < 3:
-        return None
-    if np.ptp(x) == 0.0 or np.ptp(y) == 0.0:
+    """Pearson r of two force series, or None where it is undefined (fewer than 3 samples,
+    or a series whose spread is below rounding noise: see `_varies`)."""
+    if x.size < 3 or not (_varies(x) and _varies(y)):
         return None
     xc, yc = x - x.mean(), y - y.mean()
     denom = float(np.sqrt(np.dot(xc, xc) * np.dot(yc, yc)))
@@ -82,14 +99,13 @@ def pooled_correlation(a: FloatArray, b: FloatArray) -> float | None:
     """Signed vector correlation: Σ_axes cov / √(Σ_axes var_a · Σ_axes var_b).
 
     One number for the whole vector that is +1 for a positively scaled copy, −1 for a
-    negated one, and that a mirror of the dominant axis drives negative.
+    negated one, and that a mirror of the dominant axis drives negative. None with fewer
+    than 3 samples or a (near-)constant vector series (see `_varies`).
     """
-    if len(a) < 3:
+    if len(a) < 3 or not (_varies(a) and _varies(b)):
         return None
     ac, bc = a - a.mean(axis=0), b - b.mean(axis=0)
     denom = float(np.sqrt(np.sum(ac * ac) * np.sum(bc * bc)))
-    if denom <= 0.0:
-        return None
     return float(np.clip(np.sum(ac * bc) / denom, -1.0, 1.0))
 
 
@@ -188,7 +204,8 @@ def onset_release(
 
 def in_contact_fidelity(
     rendered: ArrayLike, contact: ArrayLike, cap: float, on: float = 1.0,
-    up_to: float = 40.0, cap_margin: float = 0.98,
+    up_to: float = 40.0, cap_margin: float = 0.98, *, fs: float | None = None,
+    min_s: float = 0.5,
 ) -> dict[str, Any]:
     """Does the cue grow with the contact? Over in-contact samples with on < |contact| ≤ up_to:
 
@@ -196,6 +213,11 @@ def in_contact_fidelity(
     the contact counts negative) against the contact's magnitude — Pearson r and the least-
     squares slope (N rendered per N contact) over the samples below the cap — and the share
     of samples at the cap. `share_at_cap_all` counts every in-contact sample, any force.
+
+    r and slope need at least `min_s` seconds of samples below the cap (round(min_s·fs)):
+    a few samples of a touch-down give an r that says nothing about proportionality. Short
+    of that they are None and `r_reason` says why. Without `fs` the duration cannot be
+    checked and only the 3 samples any r needs are required (`min_samples` says which).
     """
     a, b = _pair(rendered, contact)
     cn = _norm(b)
@@ -204,19 +226,54 @@ def in_contact_fidelity(
     saturated = _norm(a) >= cap_margin * cap
     along = np.einsum("ij,ij->i", a, b) / np.maximum(cn, 1e-12)
     use = in_range & ~saturated
-    r = _pearson(along[use], cn[use])
-    slope = None
-    if r is not None:
-        x, y = cn[use] - cn[use].mean(), along[use] - along[use].mean()
-        slope = float(np.dot(x, y) / np.dot(x, x))
+    used = int(use.sum())
+    min_samples = 3 if fs is None else max(3, round(min_s * fs))
+    r, slope, reason = None, None, None
+    if used < min_samples:
+        span = "" if fs is None else f" ({used / fs:g} s); need >= {min_s:g} s"
+        reason = f"only {used} in-contact samples below the cap{span}"
+        if fs is None:
+            reason += f"; need >= {min_samples}"
+    else:
+        r = _pearson(along[use], cn[use])
+        if r is None:
+            reason = "the rendered component or the contact force is constant over the samples"
+        else:
+            x, y = cn[use] - cn[use].mean(), along[use] - along[use].mean()
+            slope = float(np.dot(x, y) / np.dot(x, x))
     return {
         "r": r,
         "slope_N_per_N": slope,
+        "r_reason": reason,
         "share_at_cap": float(saturated[in_range].mean()) if in_range.any() else None,
         "share_at_cap_all": float(saturated[in_contact].mean()) if in_contact.any() else None,
         "samples": int(in_range.sum()),
+        "samples_used": used,
+        "min_samples": min_samples,
         "contact_max_N": float(cn.max()),
     }
+
+
+def cue_direction(rendered: ArrayLike, contact: ArrayLike, contact_on: float = 1.0,
+                  rendered_on: float = 0.5) -> dict[str, Any]:
+    """The angle (degrees) between the rendered cue and the contact force, over the samples
+    where both are on (|contact| > `contact_on`, |rendered| > `rendered_on`): 0° points the
+    way the contact pushes, 180° straight against it. Median and 95th percentile, or None
+    with `reason` where there are no such samples (a cue too weak to have a direction)."""
+    a, b = _pair(rendered, contact)
+    an, bn = _norm(a), _norm(b)
+    both = (bn > contact_on) & (an > rendered_on)
+    out: dict[str, Any] = {"angle_median_deg": None, "angle_p95_deg": None,
+                           "samples": int(both.sum()), "reason": None}
+    if not both.any():
+        out["reason"] = (f"no sample with contact above {contact_on:g} N and the cue above "
+                         f"{rendered_on:g} N")
+        return out
+    cos = np.einsum("ij,ij->i", a[both], b[both]) / (an[both] * bn[both])
+    angle = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    out.update(angle_median_deg=float(np.median(angle)),
+               angle_p95_deg=float(np.percentile(angle, 95)))
+    return out
 
 
 def free_motion_force(rendered: ArrayLike, in_contact: ArrayLike,
@@ -287,7 +344,8 @@ def cue_report(rendered: ArrayLike, contact: ArrayLike, fs: float,
         "signed_correlation": signed_correlation(a, b),
         "timing": onset_release(_norm(a), cn, fs, events, p.rendered_on),
         "fidelity": in_contact_fidelity(a, b, p.cap, p.contact_on, p.proportional_up_to,
-                                        p.cap_margin),
+                                        p.cap_margin, fs=fs, min_s=p.min_fidelity_s),
+        "direction": cue_direction(a, b, p.contact_on, p.rendered_on),
         "free_motion": free_motion_force(a, cn > p.contact_on,
                                          _near(events, len(a), round(p.settle_s * fs))),
         "lag": lag_search(a, b, fs, p.min_lag_s, p.max_lag_s),

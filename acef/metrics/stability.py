@@ -19,6 +19,7 @@ from scipy.signal import savgol_filter, welch
 from scipy.stats import median_abs_deviation
 
 FloatArray = NDArray[np.float64]
+AXES = ("x", "y", "z")
 
 
 def _as_2d(x: ArrayLike, name: str) -> FloatArray:
@@ -196,6 +197,15 @@ def feedback_correlation(
     return best_r, best_lag / fs
 
 
+def _port_power(force: ArrayLike, velocity: ArrayLike) -> FloatArray:
+    """Per-axis power F_i·v_i into the port, (N, d)."""
+    f = _as_2d(force, "force")
+    v = _as_2d(velocity, "velocity")
+    if f.shape != v.shape:
+        raise ValueError(f"force {f.shape} and velocity {v.shape} must have the same shape")
+    return f * v
+
+
 def port_energy(force: ArrayLike, velocity: ArrayLike, fs: float) -> FloatArray:
     """Cumulative energy E_k = Σ_{i≤k} F_i·v_i·Δt flowing *into* a port (rectangle rule).
 
@@ -203,24 +213,32 @@ def port_energy(force: ArrayLike, velocity: ArrayLike, fs: float) -> FloatArray:
     the port's velocity, so E ≥ 0 means the device has absorbed energy (it is passive so far).
     For a leader arm pass minus the force it renders onto the hand.
     """
-    f = _as_2d(force, "force")
-    v = _as_2d(velocity, "velocity")
-    if f.shape != v.shape:
-        raise ValueError(f"force {f.shape} and velocity {v.shape} must have the same shape")
-    return np.cumsum(np.einsum("ij,ij->i", f, v)) / fs
+    return np.cumsum(_port_power(force, velocity).sum(axis=1)) / fs
 
 
-def passivity_observer(force: ArrayLike, velocity: ArrayLike, fs: float) -> dict[str, float]:
-    """Hannaford–Ryu passivity observer summary at one port (sign convention: :func:`port_energy`).
-
-    A renderer that is passive never makes E negative; the depth (``min_energy_J``) and the
-    share of time below zero say how much energy it injected into the operator's hand.
-    """
-    energy = port_energy(force, velocity, fs)
+def _energy_summary(energy: FloatArray) -> dict[str, float]:
     return {
         "final_energy_J": float(energy[-1]),
         "min_energy_J": float(energy.min()),
         "fraction_time_negative": float(np.mean(energy < 0.0)),
+    }
+
+
+def passivity_observer(force: ArrayLike, velocity: ArrayLike, fs: float) -> dict[str, Any]:
+    """Hannaford–Ryu passivity observer summary at one port (sign convention: :func:`port_energy`).
+
+    A renderer that is passive never makes E negative; the depth (``min_energy_J``) and the
+    share of time below zero say how much energy it injected into the operator's hand.
+    ``per_axis`` runs the same observer on each axis's power F_i·v_i alone (axes x, y, z; a
+    fourth onwards by index): an axis that injects energy can hide in the total behind one
+    that absorbs more, and the per-axis figures say which axis is active.
+    """
+    power = _port_power(force, velocity)
+    per_axis = np.cumsum(power, axis=0) / fs
+    names = [AXES[i] if i < len(AXES) else str(i) for i in range(power.shape[1])]
+    return {
+        **_energy_summary(np.cumsum(power.sum(axis=1)) / fs),
+        "per_axis": {name: _energy_summary(per_axis[:, i]) for i, name in enumerate(names)},
     }
 
 
@@ -277,7 +295,8 @@ def stability_report(
     when omitted). The leader-only jerk anomaly needs ``reference``, the (leader, follower)
     EE paths of a feedback-free run of the same motion; without one it is None. The lag
     search for the correlation reaches ``max_lag_s``; ``feedback_lag_at_bound`` says the best
-    lag sat on that bound (the true one lies beyond it). Metrics are flat numeric fields so
+    lag sat on that bound (the true one lies beyond it). The passivity observer's per-axis
+    figures come as ``passivity_x_min_energy_J`` and so on. Metrics are flat numeric fields so
     runs aggregate with ``summarise_trials``; ``params`` holds every setting, resolved, for
     printing beside them.
     """
@@ -295,7 +314,9 @@ def stability_report(
         "feedback_correlation": r,
         "feedback_lag_s": lag_s,
         "feedback_lag_at_bound": lag_s >= max_lag_s - 0.5 / fs,
-        **{f"passivity_{key}": value for key, value in passivity.items()},
+        **{f"passivity_{key}": value for key, value in passivity.items() if key != "per_axis"},
+        **{f"passivity_{axis}_{key}": value for axis, summary in passivity["per_axis"].items()
+           for key, value in summary.items()},
         "params": {
             "fs": fs,
             "cutoff_hz": cutoff_hz,
