@@ -5,7 +5,7 @@ for the cue at joint i is the margin m_i = torque_limit − |g_i(q)| − k·coul
 compensation takes |g_i| at that pose, and friction compensation takes up to its Coulomb
 share once the joint moves (k = the renderer's `friction_compensation` gain; the share is
 reserved whole because the operator's hand is moving when the cue matters; the viscous term,
-0.01 N·m·s/rad, is left out: it is below 0.01 N·m at hand speeds).
+0.01 N·m·s/rad, is left out: under 1 rad/s it takes less than 0.01 N·m).
 
 Isotropic capacity, solved exactly: a force f·u loads joint i with f·J_i·u (J_i the Jacobian's
 column i), and |J_i·u| ≤ ‖J_i‖ with equality along ±J_i. Over all unit u, joint i is worst
@@ -38,7 +38,8 @@ WORKING_BOX = ((0.08, 0.24), (-0.12, 0.12), (0.03, 0.36))
 x = 0.16 m, y = 0 (`acef.assembly.builder.start_tip`), at a height of 0.148-0.358 m over the
 built-in robots (their home height above the table, plus the 0.08 m pressing margin, over the
 1.5 workspace scale, above the 0.03 m reach floor); the hand travels from there down to the
-floor and ±0.08 m forward/back, ±0.12 m sideways (a robot's ±0.18 m table reach at scale 1.5)."""
+floor. Forward/back ±0.08 m and sideways ±0.12 m (0.12 m and 0.18 m of robot travel at scale
+1.5) are a chosen margin around the start, not measured from the tasks."""
 
 GRID_STEPS = (27, 61, 61)
 """Samples per joint (yaw, shoulder, elbow) across the joint limits for the workspace survey:
