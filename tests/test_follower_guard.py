@@ -10,7 +10,8 @@ import pytest
 from acef.emulators.arm_plant import ArmPlant
 from acef.errors import InputError, SafetyStop
 from acef.followers.guard import MotionGuard, MotionLimits, NonFiniteTarget, StartMismatch
-from acef.followers.wrench import ArmModel, ContactEstimate, CueConfig, ReportDerivatives
+from acef.followers.wrench import ContactEstimate, CueConfig, ReportDerivatives
+from acef.robots.dynamics import ArmModel
 from acef.robots.registry import get_spec
 
 DT = 0.004

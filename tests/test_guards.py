@@ -9,6 +9,7 @@ import pytest
 
 from acef.assembly.builder import ScriptedPlan, build_sim_teleop
 from acef.errors import NonFiniteError
+from acef.feedback.spring import FeedbackConfig
 from acef.ik.solver import AugmentedIK
 from acef.robots.registry import get_spec
 from acef.sim.follower import SimFollower
@@ -104,7 +105,7 @@ class _Source:
 def _cartesian() -> tuple[CartesianLoop, _Source, SimFollower]:
     spec = get_spec("panda")
     source, follower = _Source(), SimFollower(spec)
-    loop = CartesianLoop(source, follower, AugmentedIK(spec))
+    loop = CartesianLoop(source, follower, AugmentedIK(spec), FeedbackConfig(mode="paper"))
     _warm(loop)
     return loop, source, follower
 
@@ -131,4 +132,4 @@ def test_a_non_finite_follower_state_stops_the_cartesian_loop():
         loop.tick()
     assert err.value.stage == "follower"
     # the cue was not computed from it: the spring's speed is still a number
-    assert np.isfinite(loop.spring.held_speed) and np.isfinite(loop.spring.state.force).all()
+    assert np.isfinite(loop.cue.held_speed) and np.isfinite(loop.cue.state.force).all()

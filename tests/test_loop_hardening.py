@@ -12,6 +12,7 @@ import pytest
 
 from acef.assembly.builder import ScriptedPlan, build_sim_teleop
 from acef.errors import InputError, NonFiniteError
+from acef.feedback.spring import FeedbackConfig
 from acef.ik.solver import AugmentedIK
 from acef.leader.arm import LeaderArm
 from acef.leader.haptics import FRICTION_DEADBAND, HapticRenderer
@@ -28,7 +29,7 @@ def _hold(home, table):
 
 @pytest.fixture
 def system():
-    return build_sim_teleop("panda", ScriptedPlan(_hold))
+    return build_sim_teleop("panda", ScriptedPlan(_hold), feedback=FeedbackConfig(mode="paper"))
 
 
 def _resident_bytes() -> int:
@@ -69,7 +70,7 @@ def test_telemetry_window_holds_the_latest_ticks_in_order():
     assert times.worst_s == pytest.approx(9.0 * len(STAGES))
 
 
-@pytest.mark.parametrize("where", ["leader", "imu", "follower_speed", "force"])
+@pytest.mark.parametrize("where", ["leader", "imu", "follower_speed", "contact", "force"])
 def test_a_non_finite_value_stops_the_loop_with_the_leader_safe(system, where):
     loop, rig = system.loop, system.rig
     for _ in range(20):
@@ -82,18 +83,21 @@ def test_a_non_finite_value_stops_the_loop_with_the_leader_safe(system, where):
     elif where == "follower_speed":
         follower = loop.follower
         follower.tcp_velocity = lambda: np.array([np.inf, 0.0, 0.0])
+    elif where == "contact":  # the observer cue's input: caught before any cue renders it
+        loop.follower.contact_force = lambda: np.array([0.0, np.nan, 0.0])
     else:
-        object.__setattr__(loop.spring.config, "stiffness", np.inf)  # inf · 0 = NaN
+        object.__setattr__(loop.cue.config, "stiffness", np.inf)  # inf · 0 = NaN
     commanded = rig._tau.copy()
     with pytest.raises(NonFiniteError) as err:
         loop.tick()
     stage = {"leader": "leader/retarget", "imu": "leader/retarget",
-             "follower_speed": "follower", "force": "feedback/render"}[where]
+             "follower_speed": "follower", "contact": "follower",
+             "force": "feedback/render"}[where]
     assert err.value.stage == stage
     assert "torque is off" in str(err.value)
     assert rig.stopped and np.all(rig._tau == 0.0)  # safe state, not the last command
     assert np.all(np.isfinite(commanded))
-    assert loop.spring.held_speed < np.inf  # the infinite speed never reached the factor
+    assert loop.cue.held_speed < np.inf  # the infinite speed never reached the factor
 
 
 def test_friction_compensation_is_quiet_on_quantised_velocities_at_rest():

@@ -75,7 +75,7 @@ def expected_frames(seed: int) -> dict[str, np.ndarray]:
             else held
         mujoco.mj_kinematics(model, scratch)
         error = scratch.site_xpos[site] - tcp
-        spring = loop.spring
+        spring = loop.cue
         factor = np.sqrt(spring.config.alpha * (error @ error) / (
             1.0 + (spring.held_speed / spring.config.v_ref) ** 2))  # the v2 term
         held = np.array(tick.q_target)
@@ -165,7 +165,7 @@ def small_recorder(path: Path, on_full: str, max_pending: int
     env = sim_env_args(spec, None, RATE, SIZE, SIM_CAMERAS, loop.dt)
     recorder = Recorder(path, ep.model_xml, features, env, on_full=on_full,
                         max_pending=max_pending)
-    return recorder, SimFrames(follower, loop.imu, loop.spring), loop
+    return recorder, SimFrames(follower, loop.imu, loop.cue), loop
 
 
 def test_drop_policy_never_waits_for_the_renderer(tmp_path: Path) -> None:

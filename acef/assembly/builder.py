@@ -46,6 +46,7 @@ from acef.robots.spec import RobotSpec
 from acef.sim.cameras import SceneCameras
 from acef.sim.contact import ContactForce
 from acef.sim.follower import SimFollower
+from acef.sim.model_error import ModelError
 from acef.sim.rig import JointCopyRig, SimLeaderRig, SimOperator
 from acef.sim.tasks import TaskBase, make_task
 from acef.teleop.interfaces import Follower
@@ -138,6 +139,8 @@ def build_sim_teleop(
     device: str = "acef",
     hand_input: str = "trigger",
     drive: Follower | None = None,
+    model_error: ModelError | None = None,
+    reflex: bool = False,
     **task_kwargs: object,
 ) -> SimTeleop:
     """A seeded simulation: the task draws its instance, the operator its person and noise.
@@ -149,7 +152,10 @@ def build_sim_teleop(
     (`model_xml`), the text a dataset stores, so replays of a recording are exact. A
     joint-copy device renders no force: its feedback is off, and asking for it is an error.
     With `drive` the loop drives that follower instead (a robot server's, `acef.link`): the
-    simulated one then only lends the operator its scene to plan in.
+    simulated one then only lends the operator its scene to plan in. `model_error`: how the
+    follower's contact estimator is wrong (default: as a real arm's; `EXACT`: the upper
+    bound). With `reflex` the follower stops like a real arm when its contact estimate passes
+    the spec's `contact_limit` (`SimFollower.reflex` says when).
     """
     if device not in DEVICES:
         raise InputError(f"unknown device '{device}'; valid: {', '.join(DEVICES)}")
@@ -171,8 +177,9 @@ def build_sim_teleop(
                          "use device acef")
     if hand_input == "glove" and device != "acef":
         raise InputError("the glove drives a dexterous hand on ACE-F's leader; use device acef")
+    task_seed, person_seed, glove_seed, follower_seed = np.random.SeedSequence(seed).spawn(4)
     task_rng, person_rng, glove_rng = (
-        np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3))
+        np.random.default_rng(s) for s in (task_seed, person_seed, glove_seed))
     layout = task.layout if task is not None else None
     scene = build_scene(spec, layout)
     if task is not None:
@@ -181,7 +188,9 @@ def build_sim_teleop(
     if portable:
         model_xml = portable_scene_xml(spec, scene)
         scene = mujoco.MjSpec.from_string(model_xml)
-    follower = SimFollower(spec, layout, scene=scene)
+    follower = SimFollower(spec, layout, scene=scene, model_error=model_error,
+                           reflex_N=spec.contact_limit if reflex else None,
+                           seed=int(follower_seed.generate_state(1)[0]))
     if task is not None:
         task.reset(follower.model, follower.data, task_rng)
     config = feedback or FeedbackConfig(enabled=device == "acef")

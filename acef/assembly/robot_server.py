@@ -21,7 +21,6 @@ from acef.link.server import RobotServer
 from acef.robots.registry import get_spec
 from acef.robots.scene import ROBOT_PREFIX, TableLayout
 from acef.robots.spec import RobotSpec
-from acef.sim.contact import ContactForce
 from acef.sim.follower import SimFollower
 
 UNLIMITED_RAD = 1e3  # the bound reported for a joint without limits (continuous)
@@ -33,7 +32,6 @@ class SimBackend:
     def __init__(self, spec: RobotSpec, layout: TableLayout | None = None):
         self.spec = spec
         self.follower = SimFollower(spec, layout)
-        self.contact = ContactForce(self.follower.model)
         self._target = np.asarray(spec.home, float).copy()
         self._zero = np.zeros(spec.dof)
 
@@ -78,7 +76,8 @@ class SimBackend:
         return self.follower.tcp_velocity()
 
     def contact_force(self) -> np.ndarray:
-        return self.contact.on_robot(self.follower.data)
+        """The follower's own estimate (its momentum observer), as a real arm would send."""
+        return self.follower.contact_force()
 
 
 SIM_BACKEND = "the simulated follower in its scene (MuJoCo)"

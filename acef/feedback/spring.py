@@ -31,12 +31,22 @@ from acef.errors import InputError
 from acef.feedback.factor import feedback_factor, velocity_term
 from acef.retarget.workspace import WorkspaceMap
 
+CUE_MODES = ("observer", "paper")
+
 
 @dataclass(frozen=True)
 class FeedbackConfig:
-    """Parameters of the force cue. Stiffness in N/m and damping in N·s/m at the leader tip."""
+    """Parameters of the force cue. Stiffness in N/m and damping in N·s/m at the leader tip.
+
+    `mode`: "observer" renders the follower's contact-force estimate (`acef.feedback.contact`:
+    `deadband` N of contact, the cap reached at `contact_limit` N, None: the robot's);
+    "paper" renders the tracking error through the paper's factor and this spring
+    (`alpha`, `v_ref`, `velocity_term`, `offset_scale`, `stiffness`, `speed_hold_s`).
+    `max_force` caps both; `damping` serves both.
+    """
 
     enabled: bool = True
+    mode: str = "observer"
     velocity_term: str = "v2"
     alpha: float = 1.0 / 0.001**2
     v_ref: float = 0.002
@@ -45,9 +55,18 @@ class FeedbackConfig:
     damping: float = 8.0
     max_force: float = 4.0
     speed_hold_s: float = 0.0
+    deadband: float = 1.5
+    contact_limit: float | None = None
 
     def __post_init__(self) -> None:
         velocity_term(self.velocity_term)
+        if self.mode not in CUE_MODES:
+            raise InputError(f"unknown cue mode '{self.mode}'; valid modes: {', '.join(CUE_MODES)}")
+        limit = self.contact_limit
+        if limit is not None and not (math.isfinite(limit) and limit > 0):
+            raise InputError(f"feedback contact_limit must be a positive force (N), got {limit}")
+        if not (math.isfinite(self.deadband) and self.deadband >= 0):
+            raise InputError(f"feedback deadband must be >= 0 (N), got {self.deadband}")
         for name in ("alpha", "v_ref", "stiffness", "max_force"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -83,8 +102,10 @@ class VirtualSpring:
         tip: np.ndarray,
         tip_velocity: np.ndarray,
         dt: float,
+        contact: np.ndarray | None = None,
     ) -> FeedbackState:
-        """One tick: follower error and speed (robot frame) → force at the leader tip."""
+        """One tick: follower error and speed (robot frame) → force at the leader tip (the
+        paper's cue: the contact estimate is not used)."""
         c = self.config
         delta = ee_target - ee_current
         speed = math.sqrt(ee_velocity.dot(ee_velocity))

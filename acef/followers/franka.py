@@ -37,7 +37,7 @@ from acef.followers.guard import (
     MotionLimits,
     NonFiniteTarget,
 )
-from acef.followers.wrench import ArmModel
+from acef.robots.dynamics import ArmModel
 from acef.robots.spec import RobotSpec
 
 FIXES = {

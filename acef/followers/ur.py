@@ -36,7 +36,8 @@ from acef.followers.guard import (
     NonFiniteTarget,
 )
 from acef.followers.stream import CommandStream, Pacer
-from acef.followers.wrench import ArmModel, ContactEstimate, CueConfig
+from acef.followers.wrench import ContactEstimate, CueConfig
+from acef.robots.dynamics import ArmModel
 from acef.robots.spec import RobotSpec
 
 FREQUENCY = 500.0  # e-Series; a CB3 runs at 125 Hz

@@ -21,16 +21,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from acef.errors import InputError
-from acef.robots.model import RobotIndex, as_slice, build_arm
-from acef.robots.spec import RobotSpec
 
 SETTLE_REPORTS = 3  # after a stall, the derivative filters need this many regular reports
 MAX_BLIND_REPORTS = 6  # never distrust more reports in a row than this (60 ms at 100 Hz)
-FRICTION_SPEED = 0.01  # rad/s: below this a joint's friction is not yet sliding friction
 
 
 @dataclass(frozen=True)
@@ -47,47 +43,6 @@ class CueConfig:
             raise InputError(f"cue stiffness must be a positive number (N/m), got {self.stiffness}")
         if not (math.isfinite(self.deadband) and self.deadband >= 0):
             raise InputError(f"cue deadband must be >= 0 (N), got {self.deadband}")
-
-
-class ArmModel:
-    """The arm and its gripper alone, base at the origin: FK, Jacobian and inverse dynamics.
-
-    Contacts and limits are off: τ_model is the torque of free motion, so everything the
-    environment does shows up in the difference.
-    """
-
-    def __init__(self, spec: RobotSpec):
-        self.spec = spec
-        self.model = build_arm(spec, with_gripper=True).compile()
-        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
-        self.data = mujoco.MjData(self.model)
-        self.index = RobotIndex.find(self.model, spec)
-        self._qpos, self._dof = as_slice(self.index.qpos), as_slice(self.index.dof)
-        self.friction = self.model.dof_frictionloss[self._dof].copy()
-        self._jacp = np.zeros((3, self.model.nv))
-        self._jacr = np.zeros((3, self.model.nv))
-        self.data.qpos[self._qpos] = spec.home
-        mujoco.mj_forward(self.model, self.data)
-
-    def update(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Set the state; returns τ_model (arm joints): inverse dynamics plus the joints' dry
-        friction while they move (smoothed below `FRICTION_SPEED`; at rest friction can hold
-        anything up to its limit, which the dead band must cover). FK and Jacobian follow."""
-        self.data.qpos[self._qpos] = q
-        self.data.qvel[self._dof] = qd
-        self.data.qacc[:] = 0.0
-        self.data.qacc[self._dof] = qdd
-        mujoco.mj_inverse(self.model, self.data)
-        friction = self.friction * np.tanh(np.asarray(qd) / FRICTION_SPEED)
-        return self.data.qfrc_inverse[self._dof] + friction
-
-    def tcp_position(self) -> np.ndarray:
-        return self.data.site_xpos[self.index.tcp_site].copy()
-
-    def jacobian(self) -> np.ndarray:
-        """The TCP's 6×n Jacobian (linear rows first) on the arm joints, at the last update."""
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.index.tcp_site)
-        return np.vstack((self._jacp[:, self._dof], self._jacr[:, self._dof]))
 
 
 class ContactEstimate:

@@ -45,7 +45,8 @@ from acef.followers.guard import (
     NonFiniteTarget,
 )
 from acef.followers.stream import CommandStream, Pacer
-from acef.followers.wrench import ArmModel, ContactEstimate, CueConfig, ReportDerivatives
+from acef.followers.wrench import ContactEstimate, CueConfig, ReportDerivatives
+from acef.robots.dynamics import ArmModel
 from acef.robots.spec import RobotSpec
 
 log = logging.getLogger("acef.followers")

@@ -49,5 +49,5 @@ class RobotBackend(Protocol):
     def tcp_velocity(self) -> np.ndarray: ...
 
     def contact_force(self) -> np.ndarray:
-        """The contact force on the robot (N, base frame) where it is known (sim: the
-        physics); an empty array where it is not."""
+        """The robot's estimate of the contact force on it (N, base frame; sim: its momentum
+        observer, a real arm: its adapter's source); an empty array where it has none."""

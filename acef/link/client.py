@@ -31,6 +31,9 @@ HELLO_EVERY_S = 0.1
 ALIGN_REPORT_EVERY_S = 1.0
 
 
+_NO_CONTACT = np.zeros(3)
+
+
 class LinkFollower:
     def __init__(
         self,
@@ -165,6 +168,11 @@ class LinkFollower:
 
     def tcp_velocity(self) -> np.ndarray:
         return self._tcp_vel
+
+    def contact_force(self) -> np.ndarray:
+        """The robot's contact-force estimate, as it came with the newest state (zero from a
+        robot that sends none)."""
+        return self.contact if self.contact.size == 3 else _NO_CONTACT
 
     def cue_gain(self) -> float:
         return self.watchdog.gain

@@ -102,7 +102,7 @@ def record_person(
         features = sim_features(follower, cameras, image_size)
         env_args = sim_env_args(spec, task or "teleop", rate_hz, image_size, cameras, loop.dt)
         recorder = Recorder(out_dir, xml, features, env_args, cameras=cameras, on_full="drop")
-        session = RecordingSession(loop, SimFrames(follower, imu, loop.spring), recorder,
+        session = RecordingSession(loop, SimFrames(follower, imu, loop.cue), recorder,
                                    rate_hz)
         live = open_view(view, loop, follower, person=True, host=view_host, port=view_port,
                          status=Status(mode=f"acef record: {spec.name} from the {kind} "

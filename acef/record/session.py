@@ -42,6 +42,7 @@ from acef.assembly.demo import NOMINAL_SECONDS, demo_plan
 from acef.assembly.outcome import Progress, failure_cause
 from acef.assembly.trial import run_trial
 from acef.errors import InputError
+from acef.feedback.modes import Cue
 from acef.feedback.spring import FeedbackConfig, VirtualSpring
 from acef.metrics.intervals import wilson
 from acef.operator.strategies import SENSES, STRATEGIES
@@ -112,14 +113,14 @@ class SimFrames:
     """
 
     def __init__(self, follower: SimFollower, imu: LatchedImu,
-                 spring: VirtualSpring | None = None, with_state: bool = True):
+                 cue: Cue | None = None, with_state: bool = True):
         self.follower = follower
         self.imu = imu
-        self.spring = spring
+        self.spring = cue if isinstance(cue, VirtualSpring) else None
         self.with_state = with_state
         self.observer = Observer(follower)
         self._last_target: np.ndarray | None = None
-        self._feedback = spring.config if spring is not None else FeedbackConfig()
+        self._feedback = cue.config if cue is not None else FeedbackConfig()
         hand = follower.spec.hand
         self.fingers = FingerForces(follower.model, hand) if hand is not None else None
 
@@ -134,7 +135,7 @@ class SimFrames:
         # the cue of the previous frame's command, as a policy at this rate holds its last
         # action: this frame's own target (the action to be learnt) must not leak into it
         held = frame["robot/qpos"] if self._last_target is None else self._last_target
-        # the factor's speed as the loop's spring holds it (a loop without one: the TCP's)
+        # the factor's speed as the paper's spring holds it (otherwise: the TCP's)
         speed = (self.spring.held_speed if self.spring is not None
                  else float(np.linalg.norm(self.follower.tcp_velocity())))
         frame.update(self.observer.tracking_cue(held, speed, self._feedback))
@@ -629,7 +630,7 @@ def record_sim(
                                                      max_seconds, who, hand_input)
             session = RecordingSession(
                 ep.system.loop, SimFrames(ep.system.follower, ep.system.loop.imu,
-                                           ep.system.loop.spring), recorder, rate_hz)
+                                           ep.system.loop.cue), recorder, rate_hz)
             session.begin_episode({"robot": spec.name, "task": task or "demo",
                                    "seed": seed + k, "feedback": feedback,
                                    "velocity_term": velocity_term, "operator": who,
@@ -758,7 +759,7 @@ def record_hardware(
         env_args = sim_env_args(spec, task or "teleop", rate_hz, image_size, cameras, loop.dt)
         recorder = Recorder(out_dir, xml, features, env_args, cameras=cameras, on_full="drop")
         judge = TaskJudge(task_obj, follower, seed) if task_obj is not None else None
-        frames = SimFrames(follower, loop.imu, loop.spring)
+        frames = SimFrames(follower, loop.imu, loop.cue)
         session = RecordingSession(loop, frames, recorder, rate_hz, judge=judge)
         attrs = {"robot": spec.name, "task": task or "teleop", "feedback": feedback,
                  "velocity_term": velocity_term, "leader": leader_port, "operator": "person"}

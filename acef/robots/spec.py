@@ -36,6 +36,7 @@ OPTIONAL_FIELDS = (
     "armature",
     "hand",
     "fix_other_joints",
+    "contact_limit",
 )
 GRIPPER_FIELDS = ("model", "root_body", "tcp_site", "open", "closed")
 MOUNT_FIELDS = ("model", "root_body", "tcp_site")
@@ -43,6 +44,9 @@ HAND_FIELDS = (*MOUNT_FIELDS, "fingers", "retarget", "mount_quat")
 FINGER_FIELDS = ("flexion", "coupled", "opposition")
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")  # a glove's and a hand spec's names
 RETARGET_MODES = ("joint", "vector")
+# N at the TCP: the contact force at which an arm's collision reflex stops it (a Panda's Desk
+# sets 20-40 N); the force cue reaches its cap here and the simulated follower stops here
+DEFAULT_CONTACT_LIMIT_N = 40.0
 
 
 @dataclass(frozen=True)
@@ -119,6 +123,7 @@ class RobotSpec:
     workspace_min: np.ndarray = field(default_factory=lambda: np.array([-1.0, -1.0, -0.5]))
     workspace_max: np.ndarray = field(default_factory=lambda: np.array([1.0, 1.0, 1.2]))
     tcp_offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    contact_limit: float = DEFAULT_CONTACT_LIMIT_N
 
     @property
     def end_effector(self) -> GripperSpec | HandSpec | None:
@@ -226,6 +231,14 @@ def _hand(path: Path, raw: object) -> HandSpec:
     return hand
 
 
+def _positive(path: Path, raw: dict, key: str, default: float) -> float:
+    value = raw.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            math.isfinite(value) and value > 0):
+        raise _fail(path, f"field '{key}' must be a positive number, got {value!r}")
+    return float(value)
+
+
 def load_spec(path: str | Path) -> RobotSpec:
     """Read and validate one spec file; every problem is reported with the field to fix."""
     path = Path(path)
@@ -267,6 +280,7 @@ def load_spec(path: str | Path) -> RobotSpec:
         gripper=_gripper(path, raw["gripper"]) if "gripper" in raw else None,
         hand=_hand(path, raw["hand"]) if "hand" in raw else None,
         fix_other_joints=bool(raw.get("fix_other_joints", False)),
+        contact_limit=_positive(path, raw, "contact_limit", DEFAULT_CONTACT_LIMIT_N),
         **{
             key: _vector(path, raw, key, 3)
             for key in ("workspace_min", "workspace_max", "tcp_offset")

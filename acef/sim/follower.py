@@ -1,4 +1,12 @@
-"""A simulated follower: the robot's scene in MuJoCo, driven by the soft controller."""
+"""A simulated follower: the robot's scene in MuJoCo, driven by the soft controller.
+
+Like a real arm it estimates the force the world exerts on it from its own motion and torques
+(a momentum observer on the spec's nominal model, `acef.feedback.observer`), never from the
+simulator's contact data; by default the plant differs from that model as a real arm's does
+(`acef.sim.model_error`). And like a real arm it can stop at a contact threshold: with
+`reflex_N` set, an estimate above it trips a reflex, after which the arm holds where it was
+and ignores commands until `reset` (a Panda's `cartesian_reflex`).
+"""
 
 from __future__ import annotations
 
@@ -7,10 +15,13 @@ import numpy as np
 
 from acef.control.soft import SoftController
 from acef.errors import InputError
+from acef.feedback.observer import MomentumObserver, ObserverConfig
 from acef.retarget.hand import HandMap
+from acef.robots.dynamics import ArmModel
 from acef.robots.model import GRIPPER_PREFIX, RobotIndex, as_slice
 from acef.robots.scene import ROBOT_PREFIX, TableLayout, build_scene
 from acef.robots.spec import RobotSpec, SpecError
+from acef.sim.model_error import ModelError
 
 
 def substeps_for(rate_hz: float, timestep: float) -> int:
@@ -48,10 +59,23 @@ def check_gain_stability(
             )
 
 
+class Reflex:
+    """A tripped contact reflex: when (simulated s), how hard (N) and the threshold (N)."""
+
+    def __init__(self, time: float, force: float, threshold: float):
+        self.time, self.force, self.threshold = time, force, threshold
+
+    def __str__(self) -> str:
+        return (f"contact reflex at t = {self.time:.2f} s: estimated contact {self.force:.0f} N "
+                f"over the {self.threshold:g} N threshold; the arm stopped and holds")
+
+
 class SimFollower:
-    """Joint targets in, physics out: one `step` is one physics step with fresh dynamics terms.
+    """Joint targets in, physics out: one `step` is one control period with fresh dynamics
+    terms at every physics step, then the contact estimate.
 
     Poses are reported in the robot's base frame, the frame the IK and retargeting use.
+    `model_error` sets how the estimator's model differs from the plant (`seed`: its noise).
     """
 
     def __init__(
@@ -61,6 +85,10 @@ class SimFollower:
         scene: mujoco.MjSpec | None = None,
         gain_scale: float = 1.0,
         substeps: int = 1,
+        model_error: ModelError | None = None,
+        observer: ObserverConfig | None = None,
+        reflex_N: float | None = None,
+        seed: int = 0,
     ):
         if substeps < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps}")
@@ -81,8 +109,25 @@ class SimFollower:
                          if spec.hand is not None else None)
         self._hand_actuators = as_slice(self.index.hand_actuators)
         self._tcp_jac = np.zeros((3, self.model.nv))
+        self.model_error = model_error or ModelError()
+        self.model.dof_frictionloss[self.index.dof] = self.model_error.friction(
+            self.index.torque_limits)
+        self.observer = MomentumObserver(ArmModel(spec, self.model_error.mass_scale),
+                                         self.dt, observer)
+        self._noise = np.random.default_rng(seed)
+        self._tau = np.zeros(spec.dof)
+        if reflex_N is not None and not (np.isfinite(reflex_N) and reflex_N > 0):
+            raise InputError(f"reflex threshold must be a positive force (N), got {reflex_N}")
+        self.reflex_N = reflex_N
+        self.reflex: Reflex | None = None
+        self._held = np.zeros(spec.dof)
         self.reset()
         check_gain_stability(spec, self.model, self.data, self.index)
+
+    @property
+    def contact_source(self) -> str:
+        """Where `contact_force` comes from, for summaries and the doctor."""
+        return f"momentum observer on the spec's model ({self.model_error.label()})"
 
     def reset(self, q: np.ndarray | None = None) -> None:
         mujoco.mj_resetData(self.model, self.data)
@@ -90,6 +135,8 @@ class SimFollower:
         self._closure = float("nan")  # mj_resetData cleared the gripper's ctrl
         self.set_gripper(0.0)
         mujoco.mj_forward(self.model, self.data)
+        self.reflex = None
+        self.observer.reset(self.q, self.qd)
 
     @property
     def table_top_in_base(self) -> float:
@@ -135,12 +182,38 @@ class SimFollower:
         self, q_target: np.ndarray, qd_target: np.ndarray, qdd_target: np.ndarray | None = None
     ) -> None:
         """One control period under the soft controller, recomputed at every physics step with
-        M and bias fresh from mj_step1."""
+        M and bias fresh from mj_step1; then the contact estimate (and the reflex, if armed).
+        After a reflex the arm holds where it stopped."""
+        if self.reflex is not None:
+            q_target, qd_target, qdd_target = self._held, np.zeros_like(self._held), None
+        self._tau[:] = 0.0
         for _ in range(self.substeps):
             mujoco.mj_step1(self.model, self.data)
             tau = self.controller.compute(self.model, self.data, q_target, qd_target, qdd_target)
             self.data.ctrl[self._actuators] = tau
+            self._tau += tau
             mujoco.mj_step2(self.model, self.data)
+        self._estimate()
+
+    def _estimate(self) -> None:
+        """The observer on what the arm would report: q, q̇ and the mean commanded torque,
+        the last two with the model error's noise; then the reflex check."""
+        e = self.model_error
+        tau, qd = self._tau / self.substeps, self.qd
+        if e.torque_noise:
+            tau = tau + self._noise.normal(0.0, e.torque_noise, tau.size)
+        if e.velocity_noise:
+            qd += self._noise.normal(0.0, e.velocity_noise, qd.size)
+        force = self.observer.update(self.q, qd, tau)
+        if self.reflex_N is not None and self.reflex is None:
+            size = float(np.sqrt(force @ force))
+            if size > self.reflex_N:
+                self.reflex = Reflex(float(self.data.time), size, self.reflex_N)
+                self._held = self.q
+
+    def contact_force(self) -> np.ndarray:
+        """The estimated force the world exerts on the arm at the TCP (N, base frame)."""
+        return self.observer.force.copy()
 
     def tcp_position(self) -> np.ndarray:
         """TCP position in the robot's base frame (the mount does not rotate the base)."""

@@ -2,7 +2,7 @@
 
 There is no haptics here, said plainly: nothing pushes back on the operator's hand. The rest
 of Algorithm 1 is the same parts as `TeleopLoop`: the augmented IK, the target derivatives,
-the follower, and the virtual spring, which still computes the force cue so the view can
+the follower, and the cue, which still computes the force so the view can
 *show* it (an arrow at the TCP) and a recording can store it.
 
 Why a sibling loop and not an option of `TeleopLoop`: the leader's half of a tick (joint
@@ -30,7 +30,8 @@ import numpy as np
 
 from acef.control.targets import TargetDerivatives
 from acef.errors import NonFiniteError
-from acef.feedback.spring import FeedbackConfig, VirtualSpring
+from acef.feedback.modes import make_cue
+from acef.feedback.spring import FeedbackConfig
 from acef.ik.solver import AugmentedIK
 from acef.retarget.workspace import WorkspaceMap
 from acef.teleop.clock import RateClock
@@ -78,7 +79,7 @@ class CartesianLoop:
         self.follower = follower
         self.ik = ik
         self.workspace = WorkspaceMap(scale=1.0)
-        self.spring = VirtualSpring(feedback or FeedbackConfig(), self.workspace)
+        self.cue = make_cue(feedback or FeedbackConfig(), self.workspace, ik.spec.contact_limit)
         self.simulated = list(simulated)
         self.dt = follower.dt
         self.clock = clock or RateClock(1.0 / self.dt, realtime=False)
@@ -111,11 +112,14 @@ class CartesianLoop:
         self.follower.step(q_target, qd_target, qdd_target)
         ee = self.follower.tcp_position()
         ee_velocity = self.follower.tcp_velocity()
-        if not math.isfinite(float(ee @ ee) + float(ee_velocity @ ee_velocity)):
+        contact = self.follower.contact_force()
+        if not math.isfinite(float(ee @ ee) + float(ee_velocity @ ee_velocity)
+                             + float(contact @ contact)):
             self.stop()
             raise NonFiniteError("follower", "follower TCP", np.round(ee, 6).tolist())
         t4 = time.perf_counter()
-        feedback = self.spring.update(target, ee, ee_velocity, target, _NO_LEADER, self.dt)
+        feedback = self.cue.update(target, ee, ee_velocity, target, _NO_LEADER, self.dt,
+                                   contact)
         t5 = time.perf_counter()
         for part in self.simulated:
             part.advance(self.dt)

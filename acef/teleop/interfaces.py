@@ -76,6 +76,11 @@ class Follower(Protocol):
 
     def tcp_velocity(self) -> np.ndarray: ...
 
+    def contact_force(self) -> np.ndarray:
+        """The follower's estimate of the force the world exerts on it at the TCP (N, base
+        frame; sim: its momentum observer; a real arm: its adapter's source, `contact_source`);
+        the observer cue renders it."""
+
 
 @runtime_checkable
 class RemoteFollower(Protocol):

@@ -1,7 +1,8 @@
 """The teleoperation loop: one tick is the paper's Algorithm 1.
 
 leader read → retarget (tip + IMU → EE target) → IK → follower command → follower state →
-Δee → factor → leader torque. Parts are interchangeable behind the interfaces in
+Δee and the contact estimate → the cue (`FeedbackConfig.mode`) → leader torque. Parts are
+interchangeable behind the interfaces in
 `acef.teleop.interfaces`; simulated parts are moved by `advance(dt)` at the end of the tick.
 
 Every value that crosses a stage boundary is checked once per tick: a NaN or an infinity
@@ -25,7 +26,8 @@ import numpy as np
 
 from acef.control.targets import TargetDerivatives
 from acef.errors import NonFiniteError
-from acef.feedback.spring import FeedbackConfig, FeedbackState, VirtualSpring
+from acef.feedback.modes import Cue, make_cue
+from acef.feedback.spring import FeedbackConfig, FeedbackState
 from acef.ik.solver import AugmentedIK
 from acef.leader.arm import LeaderArm
 from acef.leader.haptics import HapticRenderer
@@ -93,7 +95,7 @@ class TeleopLoop:
         ik: AugmentedIK,
         clutch: Clutch,
         orientation: OrientationMap,
-        spring: VirtualSpring,
+        cue: Cue,
         gripper_input: GripperInput | None = None,
         simulated: Sequence[Simulated] = (),
         clock: RateClock | None = None,
@@ -106,7 +108,7 @@ class TeleopLoop:
         self.ik = ik
         self.clutch = clutch
         self.orientation = orientation
-        self.spring = spring
+        self.cue = cue
         self.renderer = HapticRenderer(arm)
         self.gripper_input = gripper_input or OpenGripper()
         self.hand_input = hand_input
@@ -144,8 +146,8 @@ class TeleopLoop:
         workspace = clutch.workspace
         orientation = OrientationMap(ik.tcp_pose()[1], workspace.rotation)
         orientation.calibrate(imu.orientation())
-        spring = VirtualSpring(feedback or FeedbackConfig(), workspace)
-        return cls(leader, arm, imu, follower, ik, clutch, orientation, spring,
+        cue = make_cue(feedback or FeedbackConfig(), workspace, ik.spec.contact_limit)
+        return cls(leader, arm, imu, follower, ik, clutch, orientation, cue,
                    gripper_input=gripper_input, simulated=simulated, hand_input=hand_input)
 
     def tick(self) -> Tick:
@@ -176,11 +178,14 @@ class TeleopLoop:
         self.follower.step(q_target, qd_target, qdd_target)
         ee = self.follower.tcp_position()
         ee_velocity = self.follower.tcp_velocity()
-        if not _finite(ee, ee_velocity):
+        contact = self.follower.contact_force()
+        if not _finite(ee, ee_velocity, contact):
             self._stop_on_nonfinite("follower", {"follower TCP": ee,
-                                                 "follower TCP velocity": ee_velocity})
+                                                 "follower TCP velocity": ee_velocity,
+                                                 "follower contact estimate": contact})
         t4 = time.perf_counter()
-        feedback = self.spring.update(ee_target, ee, ee_velocity, tip, tip_velocity, self.dt)
+        feedback = self.cue.update(ee_target, ee, ee_velocity, tip, tip_velocity, self.dt,
+                                   contact)
         if self.remote is not None and (gain := self.remote.cue_gain()) < 1.0:
             feedback.force *= gain
         t5 = time.perf_counter()

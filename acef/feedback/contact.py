@@ -1,0 +1,72 @@
+"""Observer-mode force cue: the estimated contact force, scaled onto what the leader renders.
+
+The follower's estimate of the force the world exerts on it (`acef.feedback.observer`, or the
+vendor's own estimate on a real arm) is rendered on the operator's hand in its own direction,
+mapped from the follower's contact envelope onto the leader's: zero inside a dead band that
+swallows the estimate's model error (unmodelled friction, a wrong mass), then linear up to
+the cap, reached at the follower's contact limit (where a real arm's collision reflex stops
+it), so 40 N and 185 N no longer feel alike at a 160 N cap:
+
+    |F_leader| = cap·(|F| − deadband) / (limit − deadband),  at most cap
+
+Linear because a steeper map at light touch (a logarithmic one was tried) raised the loop's
+gain at contact until the follower bounced on the table (`acef bench feedback` shows it). A
+damper on the handle, engaged in proportion to the cue, takes out the energy the estimate's
+lag would put into the hand at release (passivity), without making free motion heavy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from acef.errors import InputError
+from acef.feedback.spring import FeedbackConfig, FeedbackState
+from acef.retarget.workspace import WorkspaceMap
+
+
+class ContactCue:
+    """Contact force (robot base frame, N) → force at the leader's tip (leader frame, N)."""
+
+    def __init__(self, config: FeedbackConfig, workspace: WorkspaceMap, contact_limit: float):
+        self.config = config
+        self.workspace = workspace
+        self.contact_limit = contact_limit
+        if contact_limit <= config.deadband:
+            raise InputError(f"the contact limit ({contact_limit:g} N) must exceed the cue's "
+                             f"dead band ({config.deadband:g} N); lower the dead band")
+        self._gain = config.max_force / (contact_limit - config.deadband)
+        zero = np.zeros(3)
+        self.state = FeedbackState(zero.copy(), 0.0, zero.copy(), zero.copy())
+
+    def magnitude(self, contact_norm: float) -> float:
+        """The rendered magnitude (N at the leader) for a contact force of this size."""
+        c = self.config
+        x = contact_norm - c.deadband
+        if x <= 0.0:
+            return 0.0
+        return min(self._gain * x, c.max_force)
+
+    def update(self, ee_target: np.ndarray, ee_current: np.ndarray, ee_velocity: np.ndarray,
+               tip: np.ndarray, tip_velocity: np.ndarray, dt: float,
+               contact: np.ndarray | None = None) -> FeedbackState:
+        """One tick: the follower's contact estimate → the force at the leader tip."""
+        c = self.config
+        delta = ee_target - ee_current
+        force = np.zeros(3)
+        engage = 0.0
+        if contact is not None:
+            norm = math.sqrt(contact.dot(contact))
+            size = self.magnitude(norm)
+            if size > 0.0:
+                engage = size / c.max_force
+                force = (size / norm) * (self.workspace.rotation.T @ contact)
+                force -= c.damping * engage * tip_velocity
+                total = math.sqrt(force.dot(force))
+                if total > c.max_force:
+                    force *= c.max_force / total
+        if not c.enabled:
+            force = np.zeros(3)
+        self.state = FeedbackState(delta, engage, tip.copy(), force)
+        return self.state
