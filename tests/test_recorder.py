@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from acef.feedback.spring import FeedbackConfig
-from acef.record import DatasetReader, DatasetWriter, capture_state, dataset_info
+from acef.record import DatasetReader, DatasetWriter, capture_state, dataset_info, format_info
 from acef.record.hdf5 import episodes_dir
 from acef.record.playback import replay
 from acef.record.recorder import SIM_CAMERAS, RateGate, Recorder
@@ -53,8 +53,10 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
 
 def expected_frames(seed: int) -> dict[str, np.ndarray]:
     """Rerun episode `seed` without a recorder and read every field off the loop directly
-    (positions, the gripper and the tracking cue from a full `mj_forward` of a copy)."""
-    ep = episode_system(get_spec("panda"), FeedbackConfig(True, "v2"), seed, None, SECONDS)
+    (positions, the gripper and the tracking cue from a full `mj_forward` of a copy; the
+    contact estimate from the follower's observer, the rendered force from the tick)."""
+    ep = episode_system(get_spec("panda"), FeedbackConfig(True, velocity_term="v2"), seed,
+                        None, SECONDS)
     loop, follower = ep.system.loop, ep.system.follower
     model, data = follower.model, follower.data
     scratch = mujoco.MjData(model)
@@ -75,9 +77,10 @@ def expected_frames(seed: int) -> dict[str, np.ndarray]:
             else held
         mujoco.mj_kinematics(model, scratch)
         error = scratch.site_xpos[site] - tcp
-        spring = loop.cue
-        factor = np.sqrt(spring.config.alpha * (error @ error) / (
-            1.0 + (spring.held_speed / spring.config.v_ref) ** 2))  # the v2 term
+        config = loop.cue.config  # the observer cue: the factor's speed is the TCP's own
+        speed = np.linalg.norm(follower.tcp_velocity())
+        factor = np.sqrt(config.alpha * (error @ error) / (
+            1.0 + (speed / config.v_ref) ** 2))  # the v2 term
         held = np.array(tick.q_target)
         scratch.qpos[:] = data.qpos
         mujoco.mj_forward(model, scratch)
@@ -93,6 +96,8 @@ def expected_frames(seed: int) -> dict[str, np.ndarray]:
             "imu/quat": loop.imu.last, "time": [tick.time], "sim/state": capture_state(model, data),
             "robot/gripper": scratch.actuator_length[follower.index.gripper_actuators],
             "force/tracking_error": error, "force/tracking_factor": [factor],
+            "force/contact_estimate": follower.observer.force,
+            "force/rendered": tick.feedback.force,
         }
         for key, value in values.items():
             rows.setdefault(key, []).append(np.array(value, dtype=float))
@@ -115,8 +120,16 @@ def test_summary_and_attributes(recorded: tuple[Path, dict]) -> None:
                           "velocity_term": "v2", "success": True, "dropped_frames": 0,
                           "operator": "script", "failure": ""}
             assert abs(reader.episode_length(k) - expected_len) <= 1
+            assert attrs["cue"] == "observer"  # the default mode, as the loop ran it
+            assert attrs["contact_source"].startswith("momentum observer on the spec's model")
     info = dataset_info(out)
     assert info["episodes"] == 2 and info["frames"] == summary["frames"]
+    assert info["cue"]["modes"] == {"observer": 2}
+    [source] = info["cue"]["contact_sources"]
+    text = format_info(info)
+    assert "cue       observer: 2" in text and f"estimate  {source}: 2" in text
+    assert "  contact_source" not in text  # once, on the estimate line
+    assert not info["inputs"]["contact"]["missing"] and not info["inputs"]["contact"]["default"]
 
 
 def test_numeric_fields_equal_what_the_loop_produced(recorded: tuple[Path, dict]) -> None:
@@ -126,6 +139,9 @@ def test_numeric_fields_equal_what_the_loop_produced(recorded: tuple[Path, dict]
             stored = reader.read_episode(k)["frames"]
             want = expected_frames(SEED + k)
             assert set(want) | {"camera/agentview", "camera/wrist"} == set(stored)
+            # the demo presses on the table: the estimate and the cue it rendered are not zero
+            assert np.linalg.norm(stored["force/contact_estimate"], axis=1).max() > 5.0
+            assert np.linalg.norm(stored["force/rendered"], axis=1).max() > 0.1
             for key, value in want.items():
                 if key.startswith("force/tracking"):  # another formula for the same numbers
                     np.testing.assert_allclose(stored[key], value, rtol=1e-9, atol=1e-12,

@@ -596,8 +596,16 @@ def pack_dataset(path: str | Path, out: str | Path) -> Path:
     return out
 
 
+# the episode attributes that say which cue ran and where its contact estimate came from
+# (`SimFrames.episode_attrs`); an episode recorded before cue modes has neither
+CUE_ATTRS = ("cue", "contact_source")
+NOT_RECORDED = "not recorded"
+
+
 def dataset_info(path: str | Path) -> dict[str, Any]:
-    """Counts, success rate, episode lengths, features and attribute values of a dataset."""
+    """Counts, success rate, episode lengths, features and attribute values of a dataset;
+    `cue` counts the episodes per cue mode and per contact-estimate source (NOT_RECORDED for
+    episodes from before cue modes, which ran the paper's Δee cue and stored no estimate)."""
     file = dataset_file(path)
     with DatasetReader(file) as reader:
         lengths = [reader.episode_length(k) for k in reader]
@@ -619,6 +627,8 @@ def dataset_info(path: str | Path) -> dict[str, Any]:
         failures = Counter(str(a.get("failure") or "unknown") for a in attrs
                            if not a.get("success"))
         feedback_on = bool(attrs) and all(bool(a.get("feedback")) for a in attrs)
+        cue = {name: dict(Counter(str(a.get(key, NOT_RECORDED)) for a in attrs))
+               for name, key in zip(("modes", "contact_sources"), CUE_ATTRS, strict=True)}
         folder = episodes_dir(file)
         size = file.stat().st_size + sum(p.stat().st_size for p in folder.glob("demo_*.hdf5"))
         return {
@@ -632,6 +642,7 @@ def dataset_info(path: str | Path) -> dict[str, Any]:
             "failures": dict(failures.most_common()),
             "dropped_frames": sum(int(a.get("dropped_frames", 0)) for a in attrs),
             "inputs": input_groups(reader.features or {}, feedback_on),
+            "cue": cue,
             "length": {"min": min(lengths), "max": max(lengths),
                        "mean": sum(lengths) / len(lengths)} if lengths else None,
             "duration_s": sum(durations) if durations else None,
@@ -666,6 +677,8 @@ def format_info(info: Mapping[str, Any]) -> str:
     lines.append(f"dropped   {info['dropped_frames']} frames")
     lines.append(f"size      {info['size_bytes'] / 2**20:.1f} MiB")
     lines.append(f"env_args  {json.dumps(info['env_args'])}")
+    for label, name in (("cue", "modes"), ("estimate", "contact_sources")):
+        lines.append(f"{label:<10}" + ", ".join(f"{v}: {n}" for v, n in info["cue"][name].items()))
     lines.append("policy inputs (acef train)")
     for group, g in info["inputs"].items():
         state = ("missing" if g["missing"] else
@@ -679,6 +692,8 @@ def format_info(info: Mapping[str, Any]) -> str:
     if info["attrs"]:
         lines.append("episode attributes")
         for key, counts in info["attrs"].items():
+            if key in CUE_ATTRS:  # on the cue and estimate lines above
+                continue
             if all(v.startswith("{") for v in counts):  # per-episode metrics: see --json
                 lines.append(f"  {key:<16}{sum(counts.values())} records (--json)")
                 continue

@@ -8,6 +8,11 @@ follower's own data is never touched):
     robot/qpos, robot/qvel     arm joints (rad, rad/s)
     robot/gripper              the gripper actuators' lengths (the fingers' opening)
     ee/pos, ee/quat            TCP pose in the robot's base frame
+    force/contact_estimate     the follower's estimate of the contact force at the TCP (N,
+                               base frame; `SimFollower.contact_force`: its momentum observer
+                               on the spec's model, updated inside every control step, so a
+                               rollout that steps the follower as the loop did reads the
+                               estimate the operator's cue rendered)
     privileged/object_pose     per free object x, y, z (world) and yaw folded into ±45° (a
                                square box looks the same every 90°): for analysis, never a
                                default policy input
@@ -40,7 +45,7 @@ import numpy as np
 from acef.feedback.factor import feedback_factor, velocity_term
 from acef.feedback.spring import FeedbackConfig
 from acef.record.replay import restore_state
-from acef.record.schema import CAMERA_PREFIX, OBJECT_POSE
+from acef.record.schema import CAMERA_PREFIX, CONTACT_ESTIMATE, OBJECT_POSE
 from acef.robots.scene import ROBOT_PREFIX
 from acef.sim.follower import SimFollower
 
@@ -99,6 +104,7 @@ class Observer:
             "robot/qvel": f.qd,
             "ee/pos": scratch.site_xpos[site] - f.base,
             "ee/quat": self._quat.copy(),
+            CONTACT_ESTIMATE: f.contact_force(),
         }
         if self.gripper_size:
             frame["robot/gripper"] = scratch.actuator_length[f.index.gripper_actuators].copy()

@@ -82,10 +82,12 @@ def record_person(
     view_port: int = 0,
     cameras: dict[str, str] = SIM_CAMERAS,
     max_ticks: int | None = None,
+    cue: str = FeedbackConfig.mode,
 ) -> list[Any]:
-    """Record episodes of a person on `kind` ("keyboard", "spacemouse") in the simulation."""
+    """Record episodes of a person on `kind` ("keyboard", "spacemouse") in the simulation
+    (`cue`: the cue mode, stored with each episode)."""
     spec = get_spec(robot)
-    config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
+    config = FeedbackConfig(enabled=feedback, mode=cue, velocity_term=velocity_term)
     task_obj = make_task(task, **(task_options or {})) if task else None
     layout = task_obj.layout if task_obj is not None else TableLayout()  # Wipe's is higher
     scene = build_scene(spec, layout)

@@ -25,6 +25,8 @@ CAMERA_PREFIX = "camera/"
 ACTION_PREFIX = "action/"
 PRIVILEGED_PREFIX = "privileged/"  # simulator truth for analysis: never a default policy input
 OBJECT_POSE = PRIVILEGED_PREFIX + "object_pose"
+CONTACT_ESTIMATE = "force/contact_estimate"  # the follower's own estimate, N, robot base frame
+RENDERED_FORCE = "force/rendered"  # the cue's force at the leader's tip, N, leader frame
 POSE_AXES = ("x", "y", "z", "yaw")
 
 # What a policy may read, by group, and the frame keys each group needs ("qpos" is ACT's qpos:
@@ -33,11 +35,15 @@ POLICY_INPUTS: dict[str, tuple[str, ...]] = {
     "qpos": ("robot/qpos", "robot/gripper"),
     "cameras": ("camera/agentview", "camera/wrist"),
     "force": ("force/tracking_error", "force/tracking_factor"),
+    "contact": (CONTACT_ESTIMATE,),
     "privileged": (OBJECT_POSE,),
 }
 
 
-DEFAULT_INPUTS = ("qpos", "cameras")  # the paper's inputs; "force" joins when feedback was on
+# the paper's inputs; "force" joins when feedback was on. "contact" (the follower's contact
+# estimate) is its own group, never a default: the paper's policies did not read it, and a
+# dataset recorded before it existed keeps its default inputs (its "contact" is missing)
+DEFAULT_INPUTS = ("qpos", "cameras")
 
 
 def input_groups(features: Mapping[str, Any], feedback_on: bool) -> dict[str, dict[str, Any]]:
@@ -74,6 +80,11 @@ def frame_features(
     joint targets (`action/hand`), both named per joint, and the contact force on each finger
     (`force/fingers`, N, named per finger).
 
+    Every frame holds the follower's contact-force estimate (`force/contact_estimate`, N,
+    robot base frame: what the observer cue renders, and a policy input of its own) and the
+    force the cue rendered at the leader's tip (`force/rendered`, N, leader frame), whichever
+    cue mode ran (the episode's `cue` attribute says which).
+
     `state_size` is `mj_stateSize(model, mjSTATE_INTEGRATION)` of the scene being recorded
     (see `acef.record.replay.state_size`); pass 0 to record without simulator state (real
     robot). `image_size` is (height, width).
@@ -100,6 +111,8 @@ def frame_features(
         "force/virtual_target": _vec(XYZ),
         "force/tracking_error": _vec(XYZ),
         "force/tracking_factor": _vec(["factor"]),
+        CONTACT_ESTIMATE: _vec(XYZ),
+        RENDERED_FORCE: _vec(XYZ),
         "leader/q": _vec(LEADER_JOINTS),
         "imu/quat": _vec(WXYZ),
         "time": _vec(["t"]),

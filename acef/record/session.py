@@ -49,7 +49,7 @@ from acef.operator.strategies import SENSES, STRATEGIES
 from acef.record.observation import Observer
 from acef.record.recorder import SIM_CAMERAS, OnFull, RateGate, Recorder
 from acef.record.replay import capture_state, state_size
-from acef.record.schema import STATE_KEY, Features, frame_features
+from acef.record.schema import RENDERED_FORCE, STATE_KEY, Features, frame_features
 from acef.robots.registry import get_spec
 from acef.robots.scene import TableLayout, build_scene, portable_scene_xml
 from acef.robots.spec import RobotSpec
@@ -105,11 +105,13 @@ def sim_features(follower: SimFollower, cameras: Mapping[str, str],
 class SimFrames:
     """The numeric frame of a tick: the loop's values plus the follower's state.
 
-    The follower's keys (`robot/*`, `ee/*`, `privileged/object_pose`, `force/tracking_*`) are
-    `Observer`'s, the functions policy rollouts read, and like `sim/state` describe the
-    instant after the tick's physics step, the state that is stored and rendered. (`Tick.ee`
-    is read before the step integrates, one physics step earlier: it is what Δee was computed
-    from.)
+    The follower's keys (`robot/*`, `ee/*`, `privileged/object_pose`, `force/tracking_*`,
+    `force/contact_estimate`) are `Observer`'s, the functions policy rollouts read, and like
+    `sim/state` describe the instant after the tick's physics step, the state that is stored
+    and rendered. (`Tick.ee` is read before the step integrates, one physics step earlier: it
+    is what Δee was computed from.) The contact estimate is the one the tick's cue read, and
+    `force/rendered` what the cue made of it (or of Δee, in paper mode) at the leader's tip.
+    `episode_attrs` says which cue ran and where the estimate came from.
     """
 
     def __init__(self, follower: SimFollower, imu: LatchedImu,
@@ -121,12 +123,21 @@ class SimFrames:
         self.observer = Observer(follower)
         self._last_target: np.ndarray | None = None
         self._feedback = cue.config if cue is not None else FeedbackConfig()
+        self._cue_mode = cue.config.mode if cue is not None else None
         hand = follower.spec.hand
         self.fingers = FingerForces(follower.model, hand) if hand is not None else None
 
     def reset(self) -> None:
         """A new episode: its first tracking cue is that of holding still (zero)."""
         self._last_target = None
+
+    def episode_attrs(self) -> dict[str, str]:
+        """What every episode records of the cue: its mode (`cue`, when a cue ran) and the
+        source of the contact estimate (`contact_source`)."""
+        attrs = {"contact_source": self.follower.contact_source}
+        if self._cue_mode is not None:
+            attrs["cue"] = self._cue_mode
+        return attrs
 
     def __call__(self, tick: Tick) -> dict[str, np.ndarray]:
         fb = tick.feedback
@@ -149,6 +160,7 @@ class SimFrames:
             "force/factor": np.array([fb.factor], dtype=float),
             "force/leader_torque": np.array(tick.leader_torque, dtype=float),
             "force/virtual_target": np.array(fb.virtual_target, dtype=float),
+            RENDERED_FORCE: np.array(fb.force, dtype=float),
             "leader/q": np.array(tick.leader_q, dtype=float),
             "imu/quat": np.array(self.imu.last, dtype=float),
             "time": np.array([tick.time]),
@@ -230,6 +242,7 @@ class RecordingSession:
         self.gate.reset()
         if isinstance(self.frames, SimFrames):
             self.frames.reset()
+            attrs = {**self.frames.episode_attrs(), **(attrs or {})}
         self.recorder.begin_episode(attrs, model_xml)
 
     def end_episode(self, success: bool, extra_attrs: Mapping[str, Any] | None = None) -> None:
@@ -591,10 +604,12 @@ def record_sim(
     operator: str | None = None,
     successes: int | None = None,
     hand_input: str = "trigger",
+    cue: str = FeedbackConfig.mode,
 ) -> dict[str, Any]:
     """Record `episodes` simulated teleoperation episodes into the dataset at `out_dir`.
 
-    `hand_input="glove"` drives a dexterous hand from the simulated person's glove.
+    `hand_input="glove"` drives a dexterous hand from the simulated person's glove; `cue` is
+    the cue mode (`FeedbackConfig.mode`), stored with each episode.
 
     `operator`: "force" (the task's simulated operator, with touch and sight; the default for
     a task that has one), "vision" (sight only) or "script" (the seeded demo plan, or the
@@ -616,7 +631,7 @@ def record_sim(
                          f"got {successes}")
     spec = get_spec(robot)
     who = resolve_operator(task, operator)
-    config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
+    config = FeedbackConfig(enabled=feedback, mode=cue, velocity_term=velocity_term)
     started = time.perf_counter()
     first = episode_system(spec, config, seed, task, max_seconds, who, hand_input)
     features = sim_features(first.system.follower, cameras, image_size)
@@ -712,8 +727,10 @@ def record_hardware(
     view_port: int = 0,
     task: str | None = None,
     seed: int = 0,
+    cue: str = FeedbackConfig.mode,
 ) -> list[Any]:
-    """Record a person teleoperating the simulated robot through the real leader and IMU.
+    """Record a person teleoperating the simulated robot through the real leader and IMU
+    (`cue`: the cue mode, stored with each episode).
 
     Episodes are under signal control (SIGUSR1 start/stop, SIGUSR2 discard, Ctrl-C ends; see
     `run_with_signals`), the episode keys when standard input is a terminal (Enter, y, n, x,
@@ -730,7 +747,7 @@ def record_hardware(
     from acef.view import Status, open_view
 
     spec = get_spec(robot)
-    config = FeedbackConfig(enabled=feedback, velocity_term=velocity_term)
+    config = FeedbackConfig(enabled=feedback, mode=cue, velocity_term=velocity_term)
     task_obj = make_task(task) if task is not None else None
     layout = task_obj.layout if task_obj is not None else TableLayout()  # Wipe's is higher
     scene = build_scene(spec, layout)
