@@ -1,18 +1,14 @@
-"""The motion guard every real follower sends through, and the contact force from joint
-torques (on a MuJoCo arm with a known force on its tool)."""
+"""The motion guard every real follower sends through, the paper cue's deflection on a stiff
+robot, and the joint velocities from fixed-rate reports."""
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
 
-from acef.emulators.arm_plant import ArmPlant
 from acef.errors import InputError, SafetyStop
 from acef.followers.guard import MotionGuard, MotionLimits, NonFiniteTarget, StartMismatch
-from acef.followers.wrench import ContactEstimate, CueConfig, ReportDerivatives
-from acef.robots.dynamics import ArmModel
-from acef.robots.registry import get_spec
+from acef.followers.wrench import CueConfig, ReportDerivatives
 
 DT = 0.004
 LOWER, UPPER = -np.full(3, 2.0), np.full(3, 2.0)
@@ -121,30 +117,11 @@ def test_bad_limits_are_refused():
         CueConfig(stiffness=-1.0)
 
 
-@pytest.mark.parametrize("robot", ["xarm6", "xarm7"])
-def test_contact_estimate_recovers_a_known_force_on_the_tool(robot):
-    """A MuJoCo arm held by a gravity-compensating servo while a known force pushes its TCP:
-    the estimate from the torques the servo applied recovers that force."""
-    spec = get_spec(robot)
-    plant = ArmPlant(spec)
-    plant.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FRICTIONLOSS)
-    hold = plant.q
-    plant.law = lambda p: 400.0 * (hold - p.q) - 40.0 * p.qd + p.bias()
-    force = np.array([4.0, -6.0, 12.0])
-    body = plant.model.site_bodyid[plant.index.tcp_site]
-    for _ in range(1500):
-        plant.data.xfrc_applied[:] = 0.0
-        mujoco.mj_applyFT(plant.model, plant.data, force, np.zeros(3),
-                          plant.data.site_xpos[plant.index.tcp_site], body,
-                          plant.data.qfrc_applied)
-        plant.step()
-        plant.data.qfrc_applied[:] = 0.0
-    arm = ArmModel(spec)
-    estimate = ContactEstimate(CueConfig(deadband=0.0), window=1)
-    tau_model = arm.update(plant.q, plant.qd, np.zeros(spec.dof))
-    found = estimate.update(estimate.raw(plant.tau, tau_model, arm.jacobian()))
-    np.testing.assert_allclose(found, force, atol=0.3)
-    assert estimate.deflection(found)[2] == pytest.approx(12.0 / CueConfig().stiffness, rel=0.05)
+def test_the_deflection_is_the_force_past_the_dead_band_over_the_stiffness():
+    cue = CueConfig(stiffness=500.0, deadband=2.0)
+    force = np.array([3.0, -4.0, 12.0])  # |F| = 13 N
+    np.testing.assert_allclose(cue.deflection(force), force * (11.0 / 13.0) / 500.0)
+    np.testing.assert_array_equal(cue.deflection(np.array([1.0, 1.0, -1.0])), np.zeros(3))
 
 
 def test_derivatives_follow_the_frame_clock_not_the_arrival_jitter():
@@ -153,9 +130,13 @@ def test_derivatives_follow_the_frame_clock_not_the_arrival_jitter():
     q = np.sin(t)[:, None] * np.ones(2)
     jitter = np.where(np.arange(200) % 2, 0.004, -0.004)  # late, early, late, ...
     steady, jittered = ReportDerivatives(q[0], period), ReportDerivatives(q[0], period)
+    dropped = ReportDerivatives(q[0], period)  # report 100 never arrives
     for k in range(200):
-        qd_a, qdd_a = steady.update(q[k], t[k])
-        qd_b, qdd_b = jittered.update(q[k], t[k] + jitter[k])
+        qd_a = steady.update(q[k], t[k]).copy()
+        qd_b = jittered.update(q[k], t[k] + jitter[k]).copy()
+        if k != 100:
+            qd_c = dropped.update(q[k], t[k]).copy()
     np.testing.assert_allclose(qd_b, qd_a, atol=1e-6)
-    np.testing.assert_allclose(qdd_b, qdd_a, atol=1e-4)
+    assert steady.frame == dropped.frame == 199  # the gap counted as the frame it was
+    np.testing.assert_allclose(qd_c, qd_a, atol=1e-3)
     assert qd_a[0] == pytest.approx(np.cos(t[-1]), abs=0.05)

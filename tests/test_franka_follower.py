@@ -59,6 +59,11 @@ def _drive(follower, q, seconds, qdd=None):
         time.sleep(TICK)
 
 
+def test_names_libfrankas_estimate_as_its_contact_source(robot):
+    with PandaFollower(SPEC, robot, franka.controllers, TICK) as follower:
+        assert "O_F_ext_hat_K" in follower.contact_source
+
+
 def test_follows_softly_and_close_stops_the_controller(robot):
     follower = PandaFollower(SPEC, robot, franka.controllers, TICK)
     target = robot.q + np.array([0.2, 0.1, 0, -0.1, 0, 0.1, 0])
@@ -102,18 +107,25 @@ def test_contact_is_a_tracking_error_then_a_cartesian_reflex_in_words(robot):
     follower = PandaFollower(SPEC, robot, franka.controllers, TICK)
     position, quat = ik.tcp_pose()
     table = TableLayout().table_top_in_base
-    lags, fault = [], None
+    lags, forces, fault = [], [], None
     try:
         for _ in range(round(12.0 / TICK)):
             position = position - np.array([0, 0, 0.05 * TICK])
             q = ik.step(np.maximum(position, [-1, -1, table - 0.2]), quat, TICK)
             follower.step(q, np.zeros(7))
             lags.append((ik.tcp_pose()[0] - follower.tcp_position())[2])
+            forces.append((follower.contact_force(), robot.get_state().O_F_ext_hat_K[:3]))
             time.sleep(TICK)
     except ControllerFault as exc:
         fault = exc
     assert fault is not None and "cartesian_reflex" in str(fault) and "move the arm" in str(fault)
     assert min(lags) < -0.003  # before the reflex, the soft arm lagged below its target
+    ours, libfranka = (np.array(f) for f in zip(*forces, strict=True))
+    pressed = np.argmax(ours[:, 2])
+    # the table pushes the robot up: +z on the robot, and libfranka's sign (the robot's push
+    # on the environment) is the opposite
+    assert ours[pressed, 2] > 20.0 and libfranka[pressed, 2] < -20.0
+    assert ours[pressed, 2] > np.abs(ours[pressed, :2]).max()  # mostly the normal force
 
 
 def test_the_missed_deadline_is_a_communication_constraints_violation():

@@ -151,7 +151,10 @@ def test_a_lost_link_stops_it():
 
 @_unless_starved
 def test_tcp_force_is_the_cue_when_pressing_on_the_table():
+    """Pressing down on the table reads +z, the force the table exerts on the robot (the sign
+    UR documents for actual_TCP_force), in size with the physics' contact force."""
     with _emulator() as emu, _follower(emu) as follower:
+        assert "actual_TCP_force" in follower.contact_source
         ik = AugmentedIK(SPEC)
         ik.reset(follower.q)
         position, quat = ik.tcp_pose()
@@ -176,3 +179,4 @@ def test_tcp_force_is_the_cue_when_pressing_on_the_table():
     assert np.corrcoef(true, rows[:, 1])[0, 1] > 0.8
     held = true > 5.0
     assert np.median(rows[held, 1]) == pytest.approx(np.median(true[held]), rel=0.3)
+    assert np.median(rows[held, 1]) > 5.0  # up, on the robot

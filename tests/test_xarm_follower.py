@@ -19,6 +19,7 @@ from acef.followers.guard import (
     NonFiniteTarget,
     StartMismatch,
 )
+from acef.followers.wrench import CueConfig
 from acef.followers.xarm import XArmFollower, error_words, open_api
 from acef.ik.solver import AugmentedIK
 from acef.robots.registry import get_spec
@@ -190,8 +191,9 @@ def _press(follower: XArmFollower, spec, stop_at_n: float, seconds: float = 16.0
 
 @pytest.mark.parametrize("robot", ["xarm6", "xarm7"])
 def test_contact_force_from_joint_torques_follows_the_true_contact(robot):
-    """Press on the table: the force estimated from the reported torques points up, grows and
-    holds with the physics' contact force, and displaces the reported TCP by F/k_cue."""
+    """Press on the table: the force the observer estimates from the reported torques points
+    up (the table pushes the robot +z), grows and holds with the physics' contact force, and
+    displaces the reported TCP by F/k_cue past the dead band (the paper cue mode)."""
     spec = get_spec(robot)
     with _emulator(robot) as emu:
         with _connect(emu, spec=spec) as follower:
@@ -208,12 +210,36 @@ def test_contact_force_from_joint_torques_follows_the_true_contact(robot):
     ratio = np.median(estimate[held, 2]) / np.median(true[held, 2])
     assert 0.6 < ratio < 1.4
     lift = tcp[held, 2] - fk[held, 2]  # the cue: the TCP reads above where the arm is
-    assert np.median(lift) == pytest.approx(np.median(estimate[held, 2]) / 1000.0, rel=0.1)
+    deadband = CueConfig().deadband
+    assert np.median(lift) == pytest.approx((np.median(estimate[held, 2]) - deadband) / 1000.0,
+                                            rel=0.1)
     free = true[:, 2] < 0.1
     # free motion reads below the press (how far below depends on how loaded the host is:
     # stalls jerk the arm between two 100 Hz reports)
     assert np.percentile(np.linalg.norm(estimate[free], axis=1), 95) < np.median(
         estimate[held, 2])
+
+
+def test_a_known_push_on_the_tool_is_estimated_in_direction_and_size(emulator):
+    """A hand pushes the held arm's TCP with known forces: the momentum observer on the
+    reported joint torques recovers each within 1 N and 5°, and lets go when the hand does."""
+    with _connect(emulator) as follower:
+        assert "momentum observer" in follower.contact_source
+        assert follower.observer.config.gain * follower.report_period < 0.5  # stable update
+        q = follower.q
+        try:
+            for push in ([0.0, 0.0, 10.0], [8.0, -6.0, 0.0], [-5.0, 4.0, -12.0]):
+                emulator.call("push", push)
+                _drive(follower, q, 1.0)
+                found = np.mean([follower.contact_force() for _ in range(20)], axis=0)
+                assert np.linalg.norm(found - push) < 1.0, (push, found)
+                cosine = found @ push / (np.linalg.norm(found) * np.linalg.norm(push))
+                assert cosine > np.cos(np.radians(5.0)), (push, found)
+                emulator.call("push", [0.0, 0.0, 0.0])
+                _drive(follower, q, 0.6)
+                assert np.linalg.norm(follower.contact_force()) < 1.0
+        finally:
+            emulator.call("push", [0.0, 0.0, 0.0])
 
 
 def test_pressing_hard_trips_the_collision_error(emulator):

@@ -14,6 +14,8 @@ and `controllers.JointPosition` (`set_control`, `set_stiffness`, `set_damping`,
 - reflexes: a commanded joint torque above the Panda's limits (`joint_reflex`), a joint
   speed above its limit (`joint_velocity_violation`), a contact force above the collision
   threshold (`cartesian_reflex`); after one the robot holds (brakes) until `recover`;
+- libfranka's external wrench estimate `O_F_ext_hat_K` with libfranka's sign: the force the
+  robot applies to the environment (the contact force on the robot, low-passed, negated);
 - libfranka's gravity compensation: the controller's torque is applied *plus* g(q), and
   `JointPosition` compensates Coriolis as panda-py's does.
 
@@ -118,7 +120,7 @@ class PandaStandIn:
         self.mode = K_IDLE
         self.errors: list[str] = []
         self.hold_q = self.plant.q
-        self.force = np.zeros(3)
+        self.force = np.zeros(3)  # on the robot; O_F_ext_hat_K reports its opposite
         self._stalled_until = 0.0
         self._missed = 0
         self._recording: list[tuple[float, ...]] | None = None
@@ -146,7 +148,7 @@ class PandaStandIn:
         with self.plant.lock:
             p = self.plant
             return StandInState(p.q.tolist(), p.qd.tolist(), p.tau.tolist(),
-                                [*self.force, 0.0, 0.0, 0.0], self.mode, self._errors(),
+                                [*(-self.force), 0.0, 0.0, 0.0], self.mode, self._errors(),
                                 p.time)
 
     def get_model(self) -> StandInModel:

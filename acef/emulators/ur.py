@@ -15,6 +15,8 @@ that acef uses, with its semantics: `servoJ(q, speed, acceleration, time, lookah
 moves the arm to q over `time` (a step faster than the joint speed limit is a protective stop,
 as is a contact force over the safety limit), `initPeriod`/`waitPeriod` pace a loop, and
 `setWatchdog(f)` stops the control script when no command or kick came for 1/f s.
+`actual_TCP_force` is the contact force acting on the tool (base axes, low-passed as the
+flange sensor's filter does, plus seeded noise), the sign UR documents (`acef.followers.ur`).
 
 ur_rtde's calls hold the GIL while they wait for their server: the emulator must run in
 another process (`acef.emulators.process.EmulatorProcess`), and the stand-in calls it

@@ -19,7 +19,8 @@ counts, followed by a stiff joint servo; errors stop the arm (state 4) and latch
 `clean_error`: joint limit (23), speed over the limit (24, a target step faster than
 `max_joint_speed`), feedback speed (30) and collision (31, external joint torque over
 `collision_torque` sustained over ~50 ms). `raise_error(code)` injects any code,
-`drop_link()` cuts every connection.
+`drop_link()` cuts every connection, `push(force)` is a hand pushing the TCP with a known
+force (for the contact estimate's checks: not contact, so collision detection ignores it).
 The estimated joint torques are the torques the servo applied, low-passed as a drive's
 estimate is, plus seeded noise.
 
@@ -118,6 +119,8 @@ class XArmEmulator:
         self._frame_seq = 0
         self._frame_ready = threading.Condition()
         self._contact = ContactForce(self.plant.model)
+        self._push = np.zeros(3)
+        self._tcp_body = int(self.plant.model.site_bodyid[self.plant.index.tcp_site])
         self._recording: list[tuple[float, ...]] | None = None
         self.host = host
         # controller state, guarded by plant.lock
@@ -196,6 +199,12 @@ class XArmEmulator:
             rows = list(self._recording or [])
         return np.array(rows, dtype=float).reshape(-1, 4)
 
+    def push(self, force: list[float]) -> None:
+        """From the next physics step on, `force` (N, base axes; zeros: let go) acts on the
+        robot at its TCP, as a hand pressing on the tool would."""
+        with self.plant.lock:
+            self._push = np.asarray(force, dtype=float).reshape(3)
+
     def status(self) -> dict:
         """The controller's state and counters, for tests and benchmarks."""
         with self.plant.lock:
@@ -250,6 +259,8 @@ class XArmEmulator:
         self._torque += (plant.dt / (plant.dt + TORQUE_FILTER_S)) * (plant.tau - self._torque)
         self._external += (plant.dt / (plant.dt + COLLISION_FILTER_S)) * (
             plant.external_torque() - self._external)
+        lever = plant.data.site_xpos[plant.index.tcp_site] - plant.data.xipos[self._tcp_body]
+        plant.data.xfrc_applied[self._tcp_body] = [*self._push, *np.cross(lever, self._push)]
         self._steps += 1
         if self._steps % self._report_every == 0:
             self._publish(self.report_frame())

@@ -1,8 +1,14 @@
 """Real follower robots behind the loop's `Follower` interface, each on its vendor's library.
 
-- `xarm`: UFactory xArm 6 / 7 on xarm-python-sdk (servo mode; the cue from joint torques).
-- `ur`: Universal Robots e-Series on ur-rtde (servoJ at 500 Hz; the cue from the TCP force).
-- `panda`: Franka Panda on panda-python (joint impedance; the cue is the tracking error).
+- `xarm`: UFactory xArm 6 / 7 on xarm-python-sdk (servo mode; the contact force from the
+  reported joint torques through the momentum observer).
+- `ur`: Universal Robots e-Series on ur-rtde (servoJ at 500 Hz; the contact force from the
+  flange sensor, `actual_TCP_force`).
+- `panda`: Franka Panda on panda-python (joint impedance; the contact force is libfranka's
+  `O_F_ext_hat_K`, sign flipped; the paper cue is the tracking error).
+
+Each names its source in words (`contact_source`); `contact_force` is the force the world
+exerts on the robot at the TCP, base frame, on all of them.
 
 Each is also a robot-server backend (`q`, `qd`, `joint_limits`, `hold`, `contact_force`,
 `table_top_in_base`), and every one sends through `acef.followers.guard.MotionGuard`.

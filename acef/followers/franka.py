@@ -13,6 +13,12 @@ Errors do not propagate by themselves; `step` asks (`raise_error`) and stops on 
 libfranka's error names in words. A Franka FR3 needs libfranka ≥ 0.10 (franky-control);
 acef drives the Panda only.
 
+The contact force is libfranka's own estimate, `O_F_ext_hat_K` (the robot's model against its
+link-side torque sensors, at the stiffness frame, base axes). libfranka's `RobotState` says of
+it: "Forces applied by the robot to the environment are positive, while forces applied by the
+environment on the robot are negative", the opposite of acef's `contact_force` (the force ON
+the robot), so its sign is flipped: pressing down on a table reads +z here, −z in libfranka.
+
 The setpoints go through `MotionGuard` at the loop's rate (start check, ramp, speed and
 acceleration bounds, never a non-finite value); `close` stops the controller (the robot
 holds, brakes engaged by libfranka when idle).
@@ -183,10 +189,16 @@ class PandaFollower(RealFollower):
         if self._started:
             self.controller.set_control(self.guard.stopping_point(), np.zeros(7))
 
+    @property
+    def contact_source(self) -> str:
+        """Where `contact_force` comes from, for summaries and the doctor."""
+        return "libfranka's external wrench estimate (O_F_ext_hat_K, sign flipped to on-robot)"
+
     def contact_force(self) -> np.ndarray:
-        """libfranka's estimated external force acting on the end effector (N, base frame;
-        the cue itself comes from the tracking error)."""
-        return np.asarray(self._state().O_F_ext_hat_K[:3], dtype=float)
+        """The force the environment exerts on the robot at the stiffness frame (N, base
+        frame): −O_F_ext_hat_K, libfranka's being the force the robot applies (module
+        docstring). The paper cue mode uses the tracking error instead."""
+        return -np.asarray(self._state().O_F_ext_hat_K[:3], dtype=float)
 
     def telemetry(self) -> dict:
         return {"worst_step_rad": self.guard.worst_step}

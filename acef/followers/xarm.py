@@ -9,8 +9,10 @@ While running, the loop's `step` only posts its newest target. A command thread
 (`CommandStream`) sends `set_servo_angle_j` at ≤ 250 Hz (the controller's ceiling; mode 1 runs
 only the latest), each command bounded by `MotionGuard` (start check, ramp, speed and
 acceleration per step, joint limits, never a non-finite value). Every report (≈ 100 Hz) updates
-the state: joints, their filtered derivatives, FK, and the contact force estimated from the
-reported joint torques (`acef.followers.wrench`), which offsets the reported TCP into the cue.
+the state: joints, their filtered velocities, FK, and the contact force: the reported joint
+torques go into the generalized-momentum observer on the spec's model
+(`acef.feedback.observer`, see `OBSERVER`), which needs no joint acceleration. For the paper
+cue mode the force also offsets the reported TCP by F/k_cue (`acef.followers.wrench`).
 
 Every exit path stops the arm: a controller error or a refused command (it stopped already;
 the fault is reported with the SDK's words for the code and acef's fix), a report older than
@@ -36,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from acef.errors import DeviceError
+from acef.feedback.observer import MomentumObserver, ObserverConfig
 from acef.followers.base import RealFollower
 from acef.followers.guard import (
     ControllerFault,
@@ -45,8 +48,8 @@ from acef.followers.guard import (
     NonFiniteTarget,
 )
 from acef.followers.stream import CommandStream, Pacer
-from acef.followers.wrench import ContactEstimate, CueConfig, ReportDerivatives
-from acef.robots.dynamics import ArmModel
+from acef.followers.wrench import CueConfig, ReportDerivatives
+from acef.robots.dynamics import FRICTION_SPEED, ArmModel
 from acef.robots.spec import RobotSpec
 
 log = logging.getLogger("acef.followers")
@@ -55,6 +58,14 @@ CONTROL_PORT = 502  # the controller's command port; `port` overrides it for an 
 REPORT_PORT = 30003  # the real-time report (fixed: the SDK's parser knows it by its number)
 COMMAND_HZ = 250.0
 ZERO_FRAMES = 20
+MAX_FILLED_FRAMES = 10  # dropped reports the observer is fed interpolated states for
+# The observer runs at the report's period (≈ 10 ms), not the simulation's 2 ms: its discrete
+# update r_k = r_{k−1} + K·dt·(τ_ext − r_{k−1}) contracts for K·dt < 2 and follows without
+# overshoot for K·dt < 1, so K = 25/s (K·dt ≈ 0.25: a 40 ms time constant, the error shrinking
+# by 0.75 a report) stays well inside both, with margin for a host that delivers reports late.
+# The force's 20 ms low-pass takes out the noise the 100 Hz velocity differences carry; the
+# tare is taken over 0.3 s at rest while connecting.
+OBSERVER = ObserverConfig(gain=25.0, smoothing_s=0.02, tare_s=0.3)
 SERVO_MODE = 1
 MOVING, READY, STOPPED = 1, 2, 4
 STATES = {0: "starting", 1: "moving", 2: "ready", 3: "paused", 4: "stopped", 5: "stopped"}
@@ -181,6 +192,7 @@ class XArmFollower(RealFollower):
         *,
         limits: MotionLimits | None = None,
         cue: CueConfig | None = None,
+        observer: ObserverConfig = OBSERVER,
         command_hz: float = COMMAND_HZ,
         stale_s: float = 0.1,
         ready_timeout_s: float = 2.0,
@@ -192,16 +204,19 @@ class XArmFollower(RealFollower):
         self.dt = dt
         self.stale_s = stale_s
         self.arm = ArmModel(spec)
-        self.estimate = ContactEstimate(cue)
+        self.cue = cue or CueConfig()
+        self.observer_config = observer
+        self.observer: MomentumObserver | None = None  # made once the report period is known
         self._state_lock = threading.Lock()
         self._state: ArmState | None = None
         self._derivatives: ReportDerivatives | None = None
+        self._fed: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
         self.report_period = float("nan")  # measured while zeroing (≈ 10 ms on an xArm)
         self.reports = 0
         self.lower, self.upper = self._joint_limits()
         self._closed = False
         self._started = False
-        self._zeroing: list[np.ndarray] | None = None
+        self._zeroing: list[float] | None = None
         self.api.register_report_callback(self._on_report, report_cartesian=False,
                                           report_joints=True, report_state=True,
                                           report_error_code=False, report_warn_code=False,
@@ -271,41 +286,71 @@ class XArmFollower(RealFollower):
             f"({STATES.get(state.state, '?')}); check the controller in UFactory Studio")
 
     def _zero_estimate(self, timeout_s: float) -> None:
-        """Over `ZERO_FRAMES` reports at rest: the report period (the median interval), and
-        the force estimate's bias, as one zeroes a force sensor (the model's error at this
-        pose — payload, cables — reads as no force)."""
+        """At rest: the report period over `ZERO_FRAMES` reports (the median interval), then
+        the observer's tare at that period, as one zeroes a force sensor (the model's error
+        at this pose — payload, cables — reads as no force)."""
         self._zeroing = []
-        deadline = time.monotonic() + timeout_s
-        while self._zeroing is not None:
+        deadline = time.monotonic() + timeout_s + self.observer_config.tare_s
+        while self.observer is None or not self.observer.tared:
             if time.monotonic() > deadline:
                 raise LinkLost(f"the xArm's report stopped within {timeout_s} s of enabling")
             time.sleep(0.01)
+
+    @property
+    def contact_source(self) -> str:
+        """Where `contact_force` comes from, for summaries and the doctor."""
+        gain = self.observer_config.gain
+        return (f"momentum observer on the reported joint torques (spec model, "
+                f"K = {gain:g}/s at the {1.0 / self.report_period:.0f} Hz report)")
+
+    def _motor_torque(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The reported torque less the joints' dry friction the spec's model knows (the
+        observer's model has none of its own), smoothed below `FRICTION_SPEED` as in
+        `ArmModel.update`; at rest the tare and the dead band take what friction holds."""
+        return tau - self.arm.friction * np.tanh(qd / FRICTION_SPEED)
+
+    def _observe(self, frame: int, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> None:
+        """One report into the observer; reports the host missed (the frame clock skipped)
+        are filled with states interpolated from the last one fed, so the momentum's change
+        meets its torque integral over the same time."""
+        assert self.observer is not None and self._fed is not None
+        last, q0, qd0, tau0 = self._fed
+        missing = min(frame - last - 1, MAX_FILLED_FRAMES)
+        for k in range(1, missing + 1):
+            share = k / (missing + 1)
+            qd_k = qd0 + share * (qd - qd0)
+            self.observer.update(q0 + share * (q - q0), qd_k,
+                                 self._motor_torque(tau0 + share * (tau - tau0), qd_k))
+        self.observer.update(q, qd, self._motor_torque(tau, qd))
+        self._fed = (frame, q, qd, tau)
 
     def _on_report(self, report: dict) -> None:
         """The SDK's report thread, once per frame: the state and what follows from it."""
         now = time.perf_counter()
         q = np.asarray(report["joints"][: self.spec.dof], dtype=float)
         tau = np.asarray(self.api.joints_torque[: self.spec.dof], dtype=float)
-        if self._derivatives is None:  # not zeroed yet: the arm is taken to be at rest
-            qd, qdd = np.zeros_like(q), np.zeros_like(q)
+        if self._derivatives is None:  # the period not known yet: the arm is at rest
+            qd = np.zeros_like(q)
+            self.arm.momentum_terms(q, qd)  # FK and the Jacobian
+            force = np.zeros(3)
+            if self._zeroing is not None:
+                self._zeroing.append(now)
+                if len(self._zeroing) >= ZERO_FRAMES:
+                    self.report_period = float(np.median(np.diff(self._zeroing)))
+                    self._derivatives = ReportDerivatives(q, self.report_period)
+                    self._derivatives.update(q, now)
+                    self.observer = MomentumObserver(self.arm, self.report_period,
+                                                     self.observer_config)
+                    self.observer.reset(q, qd)
+                    self._fed = (0, q, qd, tau)
+                    self._zeroing = None
         else:
-            qd, qdd = self._derivatives.update(q, now)
-        tau_model = self.arm.update(q, qd, qdd)
-        jacobian = self.arm.jacobian()
-        raw = self.estimate.raw(tau, tau_model, jacobian)
-        if self._zeroing is not None:
-            self._zeroing.append((now, raw))
-            if len(self._zeroing) >= ZERO_FRAMES:
-                stamps, raws = zip(*self._zeroing, strict=True)
-                self.report_period = float(np.median(np.diff(stamps)))
-                self.estimate.bias = np.mean(raws, axis=0)
-                self._derivatives = ReportDerivatives(q, self.report_period)
-                self._derivatives.update(q, now)
-                self._zeroing = None
-        state = ArmState(now, q, qd.copy(), tau, self.arm.tcp_position(), jacobian[:3] @ qd,
-                         self.estimate.update(raw, trusted=self._derivatives is None
-                                              or not self._derivatives.settling),
-                         int(report["state"]), int(self.api.mode))
+            qd = self._derivatives.update(q, now).copy()
+            self._observe(self._derivatives.frame, q, qd, tau)  # FK and Jacobian follow
+            force = self.observer.force.copy()
+        state = ArmState(now, q, qd, tau, self.arm.tcp_position(),
+                         self.arm.jacobian()[:3] @ qd, force, int(report["state"]),
+                         int(self.api.mode))
         with self._state_lock:
             self._state = state
             self.reports += 1
@@ -376,9 +421,10 @@ class XArmFollower(RealFollower):
         emulator does not emulate; use UFactory's gripper API beside acef for now."""
 
     def tcp_position(self) -> np.ndarray:
-        """The TCP (FK of the reported joints) displaced by the contact force / k_cue."""
+        """The TCP (FK of the reported joints) displaced by the contact force / k_cue, past
+        the cue's dead band: the paper cue mode's deflection."""
         state = self._latest()
-        return state.tcp + self.estimate.deflection(state.force)
+        return state.tcp + self.cue.deflection(state.force)
 
     def tcp_velocity(self) -> np.ndarray:
         return self._latest().tcp_velocity
@@ -402,7 +448,8 @@ class XArmFollower(RealFollower):
             self.stream.post(self.guard.stopping_point())
 
     def contact_force(self) -> np.ndarray:
-        """The estimated contact force on the tool (N, base frame)."""
+        """The force the environment exerts on the robot at the TCP (N, base frame), from the
+        momentum observer: pressing down on a table reads +z."""
         return self._latest().force
 
     def telemetry(self) -> dict:
