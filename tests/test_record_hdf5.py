@@ -248,3 +248,34 @@ def test_pack_makes_a_standalone_file(recorded, tmp_path):
     ep = read_episode(out, 1)
     np.testing.assert_array_equal(ep["frames"]["camera/wrist"][5], fed[1][5]["camera/wrist"])
     assert dataset_info(out)["frames"] == sum(LENGTHS)
+
+
+def test_info_says_which_cue_ran_and_older_datasets_still_load(tmp_path):
+    """An episode with the cue attributes is counted under its mode and estimate source; one
+    recorded before cue modes (no attributes, no `force/contact_estimate` or `force/rendered`
+    in its schema) still reads, is counted as not recorded, and its "contact" input is
+    missing while its other inputs are as before."""
+    model = box_model()
+    new = box_features(model)
+    old = {k: f for k, f in new.items() if k not in ("force/contact_estimate", "force/rendered")}
+    for name, features, attrs in (
+            ("new", new, {"feedback": True, "cue": "paper", "contact_source": "vendor wrench"}),
+            ("old", old, {"feedback": True})):
+        with DatasetWriter(tmp_path / name, ENV_ARGS, BOX_XML, features) as writer:
+            writer.begin_episode(attrs)
+            record_box_episode(writer, model, features, 0, 5)
+            writer.end_episode(True)
+    info = dataset_info(tmp_path / "new")
+    assert info["cue"] == {"modes": {"paper": 1}, "contact_sources": {"vendor wrench": 1}}
+    assert info["inputs"]["contact"] == {"keys": ["force/contact_estimate"], "missing": [],
+                                         "default": False}  # never a default input
+    text = format_info(info)
+    assert "cue       paper: 1" in text and "estimate  vendor wrench: 1" in text
+    info = dataset_info(tmp_path / "old")
+    assert info["cue"] == {"modes": {"not recorded": 1}, "contact_sources": {"not recorded": 1}}
+    assert info["inputs"]["contact"]["missing"] == ["force/contact_estimate"]
+    assert info["inputs"]["force"] == {"keys": ["force/tracking_error", "force/tracking_factor"],
+                                       "missing": [], "default": True}
+    assert "contact    missing" in format_info(info)
+    frames = read_episode(tmp_path / "old", 0)["frames"]
+    assert "force/contact_estimate" not in frames and len(frames["robot/qpos"]) == 5

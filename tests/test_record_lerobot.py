@@ -168,3 +168,32 @@ def test_validate_finds_broken_datasets(exported, tmp_path):
     assert any("5 video frames" in p for p in validate_lerobot(broken))
     with pytest.raises(FileExistsError):
         export_lerobot(out.parent / "ds", out, FPS)
+
+
+def test_the_contact_estimate_and_the_cue_travel_with_the_export(exported, tmp_path):
+    """The estimate and the rendered force are columns of their own with the recorded values
+    (not in ACT's environment state: the paper's inputs stay the default), and each episode's
+    row says which cue ran and where the estimate came from (null where not recorded)."""
+    out, info, _, fed = exported
+    for key in ("observation.force.contact_estimate", "observation.force.rendered"):
+        assert info["features"][key]["names"] == ["x", "y", "z"]
+    assert not any("contact_estimate" in n
+                   for n in info["features"]["observation.environment_state"]["names"])
+    data = pq.read_table(out / "data/chunk-000/file-000.parquet")
+    for column, key in (("observation.force.contact_estimate", "force/contact_estimate"),
+                        ("observation.force.rendered", "force/rendered")):
+        values = np.asarray(data[column].to_pylist())
+        want = np.concatenate([np.stack([f[key] for f in ep]) for ep in fed])
+        np.testing.assert_allclose(values, want, rtol=1e-6, atol=1e-7)  # float32
+    model = box_model()
+    features = box_features(model, IMAGE)
+    with DatasetWriter(tmp_path / "ds", ENV_ARGS, BOX_XML, features) as writer:
+        for attrs in ({"cue": "observer", "contact_source": "panda-py O_F_ext_hat_K"}, {}):
+            writer.begin_episode({"robot": "panda", "task": "lift", **attrs})
+            record_box_episode(writer, model, features, 0, 4)
+            writer.end_episode(True)
+    export_lerobot(tmp_path / "ds", tmp_path / "out", FPS)
+    rows = pq.read_table(tmp_path / "out/meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    assert [(r["cue"], r["contact_source"]) for r in rows] == [
+        ("observer", "panda-py O_F_ext_hat_K"), (None, None)]
+    assert validate_lerobot(tmp_path / "out") == []

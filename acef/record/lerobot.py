@@ -14,10 +14,17 @@ recorded, the gripper's opening; a dexterous hand's joint angles too);
 (`force/tracking_error`, `force/tracking_factor`: see `acef.record.observation`; a hand's
 per-finger contact forces too), or, for datasets recorded before those existed, the loop's
 Δee, factor and leader torque; its `names` say which entry is which. Each source is also kept
-as its own `observation.force.*` column. `action` is joint targets + gripper (+ a dexterous
-hand's joint targets). Everything else recorded becomes `observation.<group>.<name>` (not
-read by ACT, kept for analysis: `observation.privileged.object_pose` among them);
-`sim/state` stays float64 so replays from the export stay exact.
+as its own `observation.force.*` column. The follower's contact-force estimate
+(`observation.force.contact_estimate`, N, robot base frame) and the force the cue rendered at
+the leader (`observation.force.rendered`, N, leader frame) are columns of their own, not in
+`observation.environment_state` by default (acef's default inputs are the paper's; pass
+`env_state_keys` with `force/contact_estimate` to give it to LeRobot's ACT); each episode's row
+in meta/episodes says which cue ran (`cue`) and where the estimate came from
+(`contact_source`), null for an episode recorded before cue modes. `action` is joint targets +
+gripper (+ a dexterous hand's joint targets). Everything else recorded becomes
+`observation.<group>.<name>` (not read by ACT, kept for analysis:
+`observation.privileged.object_pose` among them); `sim/state` stays float64 so replays from
+the export stay exact.
 
 Training on an export with LeRobot's own trainer (which is not installed here: see the
 README) reads `--dataset.root=OUT`; `lerobot-train --policy.type=act` then takes both cameras,
@@ -38,7 +45,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from acef.errors import InputError
-from acef.record.hdf5 import DatasetReader, dataset_file
+from acef.record.hdf5 import CUE_ATTRS, DatasetReader, dataset_file
 from acef.record.schema import CAMERA_PREFIX, Features, action_keys, is_image
 from acef.record.video import VideoWriter, probe_video
 
@@ -291,7 +298,8 @@ def _write(reader: DatasetReader, root: Path, fps: int, cols: list[_Column],
                 for stat, value in ep_stats.result([3, 1, 1]).items():
                     row[f"stats/{vkey}/{stat}"] = value
             row.update({"meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
-                        "success": bool(attrs.get("success", False)), "hdf5_demo": f"demo_{k}"})
+                        "success": bool(attrs.get("success", False)), "hdf5_demo": f"demo_{k}",
+                        **{key: attrs.get(key) for key in CUE_ATTRS}})
             batch = {}
             for field in schema:
                 values = arrays[field.name]
