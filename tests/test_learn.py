@@ -345,3 +345,57 @@ def test_no_successful_demonstrations_is_reported_not_trained(tmp_path):
         assert row["skipped"] == "no successful demonstrations (0 of 3 attempts), no policy"
         assert "full" not in row and not (tmp_path / "wipe" / row["arm"] / "policy.pt").exists()
     assert "no successful demonstrations" in out["table"] and "0.0 [0, 56] / 100.0" in out["table"]
+
+
+def test_the_contact_estimate_is_an_input_only_when_asked(lift_recording, tmp_path):
+    """The default inputs stay the paper's (with force: feedback was on); `contact=True` adds
+    the follower's estimate; a dataset from before it existed trains as before, and asking it
+    for the estimate names the key and the way round."""
+    path, _ = lift_recording
+    fit = train(path, "tiny", 1, tmp_path / "c.pt", contact=True, progress=False)
+    assert fit["inputs"]["state"] == ["robot/qpos", "robot/gripper", "force/tracking_error",
+                                      "force/tracking_factor", "force/contact_estimate"]
+    _without(path, tmp_path / "old", "force/contact_estimate")
+    fit = train(tmp_path / "old", "tiny", 1, tmp_path / "p.pt", progress=False)
+    assert "force/contact_estimate" not in fit["inputs"]["state"]
+    with pytest.raises(InputError, match=r"no 'force/contact_estimate'.*without --contact"):
+        train(tmp_path / "old", "tiny", 1, tmp_path / "q.pt", contact=True, progress=False)
+
+
+class WatchedDemonstration(ReplayedDemonstration):
+    """A replayed demonstration that keeps the contact estimate of every observation."""
+
+    def __init__(self, actions: np.ndarray, joints: int):
+        super().__init__(actions, joints)
+        self.seen: list[np.ndarray] = []
+
+    def act(self, obs: dict) -> np.ndarray:
+        self.seen.append(np.array(obs["force/contact_estimate"]))
+        return super().act(obs)
+
+
+def test_a_rollout_observes_the_contact_estimate_as_a_recording_does(lift_recording):
+    """What a rollout hands the policy as `force/contact_estimate` is the follower's own
+    observer after the last physics step of the held command (the instant a recorded frame
+    stores), on the follower that recording seed s built: stepping a fresh instance of that
+    seed by hand gives the same numbers."""
+    from acef.learn.sim import Instance
+
+    path, _ = lift_recording
+    with DatasetReader(path) as reader:
+        ep = reader.read_episode(reader.numbers[0], ["action/q_target", "action/gripper",
+                                                     "force/contact_estimate"])
+    frames, seed = ep["frames"], ep["attrs"]["seed"]
+    actions = np.concatenate([frames["action/q_target"], frames["action/gripper"]], 1)
+    demo = WatchedDemonstration(actions, 7)
+    rollout(demo, "lift", seed, "panda", horizon_s=len(actions) / 20.0)
+    inst = Instance("lift", seed, "panda")
+    f = inst.follower
+    every = round(1.0 / (20.0 * f.dt))
+    for t, seen in enumerate(demo.seen):
+        np.testing.assert_array_equal(seen, f.observer.force, err_msg=f"tick {t}")
+        f.set_gripper(float(actions[t, 7]))
+        for _ in range(every):
+            f.step(actions[t, :7], np.zeros(7))
+    # the estimate is not all zeros: replaying the grasp and lift loads the arm
+    assert np.linalg.norm(np.stack(demo.seen), axis=1).max() > 1.0

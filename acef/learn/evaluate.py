@@ -4,9 +4,11 @@ A rollout runs the follower's soft controller at the physics rate (1 kHz) and th
 the dataset's recording rate (20 Hz), holding each joint target and gripper command until the
 next policy tick — the same split as on the real robot, where the policy feeds a joint servo.
 The policy sees what its demonstrations stored, through the same functions
-(`acef.record.observation`: the state keys, the force channels of the held command, the
-cameras rendered from the simulator state at the recorded size). An episode ends at the first
-tick the task reports success (as robomimic's rollouts do) or at the horizon.
+(`acef.record.observation`: the state keys, the follower's contact-force estimate, the force
+channels of the held command, the cameras rendered from the simulator state at the recorded
+size). The estimate comes from the follower's own observer, stepped inside every control step
+as in a recording, on the same model error and noise seed (the task seed). An episode ends
+at the first tick the task reports success (as robomimic's rollouts do) or at the horizon.
 
 Failures are explained by `acef.assembly.outcome` ("never grasped an object", "grasped, never
 lifted", "lifted, not placed", …). The paper's partial success ("the robot successfully picked

@@ -3,9 +3,12 @@
 The paper's inputs are the default: both camera views and qpos (the arm joints and the
 gripper's opening). The force channels (`force/tracking_error`, `force/tracking_factor`: see
 `acef.record.observation`) join by default when every episode was recorded with feedback on,
-since only then did the operator act on them; `privileged/object_pose` (simulator truth) is
-never a default. A chosen input the dataset lacks is one message that names the key and the
-option that does without it.
+since only then did the operator act on them. The follower's contact-force estimate
+(`force/contact_estimate`, the signal the observer cue renders) is the "contact" group, asked
+for explicitly (`contact=True`): the paper's policies did not read it, and datasets recorded
+before it existed lack it, so keeping it out of "force" keeps their inputs as they were.
+`privileged/object_pose` (simulator truth) is never a default. A chosen input the dataset
+lacks is one message that names the key and the option that does without it.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from acef.record.schema import POLICY_INPUTS
 
 # the `acef train` option that leaves each group out, or puts it in
 WITHOUT = {"qpos": None, "cameras": "--no-cameras", "force": "--no-force",
-           "privileged": "without --privileged"}
+           "contact": "without --contact", "privileged": "without --privileged"}
 
 
 def check_keys(features: Mapping[str, Any], keys: tuple[str, ...],
@@ -44,8 +47,8 @@ class Inputs:
 
 
 def choose_inputs(features: Mapping[str, Any], feedback_on: bool, *, cameras: bool = True,
-                  force: bool | None = None, privileged: bool = False,
-                  where: str = "the dataset") -> Inputs:
+                  force: bool | None = None, contact: bool = False,
+                  privileged: bool = False, where: str = "the dataset") -> Inputs:
     """The groups to read (`force=None`: as `feedback_on`) and their keys, all present in
     `features` (else `InputError` naming the first missing key and the way round it)."""
     groups = ["qpos"]
@@ -53,6 +56,8 @@ def choose_inputs(features: Mapping[str, Any], feedback_on: bool, *, cameras: bo
         groups.append("cameras")
     if force or (force is None and feedback_on):
         groups.append("force")
+    if contact:
+        groups.append("contact")
     if privileged:
         groups.append("privileged")
     check_keys(features, tuple(k for g in groups for k in POLICY_INPUTS[g]), where)

@@ -197,19 +197,20 @@ def train(
     force: bool | None = None,
     cameras: bool = True,
     privileged: bool = False,
+    contact: bool = False,
 ) -> dict[str, Any]:
     """Train until the step count reaches `steps` (in total: a resumed run does the rest).
 
     `config` is a preset name ("cpu", the default; "tiny"; "paper"), whose inputs are chosen
     from the dataset by `acef.learn.inputs` (`cameras`, `force` — None: on when the dataset
-    was recorded with feedback on —, `privileged`), or an `ACTConfig` used as it is. With
-    `resume` the checkpoint's config and stats are used (a different `config` is an error)
-    and the loss log is appended to. A checkpoint is written every `save_every` steps
-    (default: only at the end), the loss curve as a PNG beside it. `threads` sets torch's
-    intra-op threads for the run. Returns a summary (losses, timing, paths). `device`
-    ("cuda" for the paper config) is where the model trains; checkpoints always hold CPU
-    tensors (bitwise resume is promised on the CPU: CUDA dropout draws from its own
-    generator, which is not checkpointed).
+    was recorded with feedback on —, `contact`: the follower's contact estimate, `privileged`),
+    or an `ACTConfig` used as it is. With `resume` the checkpoint's config and stats are used
+    (a different `config` is an error) and the loss log is appended to. A checkpoint is
+    written every `save_every` steps (default: only at the end), the loss curve as a PNG
+    beside it. `threads` sets torch's intra-op threads for the run. Returns a summary
+    (losses, timing, paths). `device` ("cuda" for the paper config) is where the model
+    trains; checkpoints always hold CPU tensors (bitwise resume is promised on the CPU: CUDA
+    dropout draws from its own generator, which is not checkpointed).
     """
     if steps < 1:
         raise InputError(f"steps must be at least 1, got {steps}")
@@ -223,7 +224,8 @@ def train(
                    str(dataset_dir))
     elif config is not None or not resume:
         chosen = choose_inputs(meta["features"], meta["feedback_on"], cameras=cameras,
-                               force=force, privileged=privileged, where=str(dataset_dir))
+                               force=force, contact=contact, privileged=privileged,
+                               where=str(dataset_dir))
         wanted = make_config(config or DEFAULT_CONFIG, state_keys=chosen.state_keys,
                              camera_keys=chosen.camera_keys)
     payload = load_checkpoint(out) if resume else None
