@@ -43,6 +43,14 @@ def test_a_welcome_carries_optional_and_nested_fields():
     msg = decode(encode("welcome", 0, 1.0, **fields))
     assert msg["table_top"] is None and msg["joints"] == ["j1", "j2"]
     assert msg["rejected"] == {"malformed": 2}
+    assert "contact_source" not in msg.fields  # optional: a server of before leaves it out
+    named = decode(encode("welcome", 0, 1.0, **fields, contact_source="flange sensor"))
+    assert named["contact_source"] == "flange sensor"
+    with pytest.raises(MessageError, match="contact_source") as err:
+        decode(encode("welcome", 0, 1.0, **fields, contact_source=3.0))
+    assert err.value.reason == "malformed"
+    with pytest.raises(MessageError, match="robot"):  # only the optional one may be missing
+        decode(encode("welcome", 0, 1.0, **{k: v for k, v in fields.items() if k != "robot"}))
 
 
 def _packed(body) -> bytes:

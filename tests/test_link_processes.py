@@ -428,3 +428,46 @@ def test_hardware_leader_lets_go_and_is_re_armed_over_a_pulled_cable(ports, tmp_
     assert summary["holds"] == 1
     assert_robot_safe(summary)
     assert_leader_safe(telemetry)
+
+
+def test_the_leader_learns_the_contact_source_and_gets_the_estimate_with_the_state(ports):
+    """The robot server's welcome names where its contact estimate comes from; the estimate
+    travels with every state: zero in free motion, up (+z, on the robot) once the leader
+    drives the robot into the table."""
+    from acef.ik.solver import AugmentedIK
+    from acef.robots.scene import TableLayout
+
+    server_port, _ = ports
+    server = start_server(server_port)
+    spec = get_spec("panda")
+    link = LinkFollower(address(server_port), spec, 1e3, connect_timeout_s=60).connect()
+    try:
+        assert link.contact_source.startswith("simulated follower: momentum observer")
+        assert link.telemetry()["server"]["contact_source"] == link.contact_source
+        ik = AugmentedIK(spec)
+        ik.reset(link.q)
+        position, quat = ik.tcp_pose()
+        table = TableLayout().table_top_in_base
+        below = table - 0.02
+        free, pressed = [], []
+        tick = 0.001
+        for _ in range(round(6.0 / tick)):
+            if link.mode == "follow":
+                position[2] = max(below, position[2] - 0.1 * tick)
+            q = ik.step(position, quat, tick)
+            link.step(q, np.zeros(spec.dof))
+            force = link.contact_force().copy()
+            if position[2] > table + 0.03:
+                free.append(force)
+            elif position[2] == below:
+                pressed.append(force)
+            time.sleep(tick)
+    finally:
+        link.close()
+    stop_server(server)
+    free, pressed = np.array(free), np.array(pressed)
+    assert len(pressed) > 1000  # a second and more at the bottom
+    held = np.median(pressed[-500:], axis=0)
+    moving = np.percentile(np.linalg.norm(free, axis=1), 95)  # the model error in free motion
+    assert held[2] > 10.0 and held[2] > 2 * moving, (held, moving)
+    assert held[2] > 3 * np.abs(held[:2]).max()  # mostly the table's normal force

@@ -54,6 +54,7 @@ def test_robot_server_on_the_emulated_xarm_carries_the_torque_cue_to_the_operato
             link = LinkFollower(bind, SPEC, RATE_HZ, connect_timeout_s=60.0).connect()
             try:
                 assert link.table_top_in_base is None  # a real robot: the touch plan
+                assert link.contact_source.startswith("momentum observer on the reported")
                 system = sim_operator_on(link, SPEC)
                 loop = system.loop
                 loop.clock = RateClock(RATE_HZ, realtime=True)

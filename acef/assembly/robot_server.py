@@ -79,6 +79,11 @@ class SimBackend:
         """The follower's own estimate (its momentum observer), as a real arm would send."""
         return self.follower.contact_force()
 
+    @property
+    def contact_source(self) -> str:
+        """Where `contact_force` comes from (the welcome names it to the leader)."""
+        return f"simulated follower: {self.follower.contact_source}"
+
 
 SIM_BACKEND = "the simulated follower in its scene (MuJoCo)"
 BACKENDS: dict[str, str] = {"sim": SIM_BACKEND,

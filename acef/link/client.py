@@ -68,6 +68,7 @@ class LinkFollower:
         self.align_error = 0.0
         self.q = np.asarray(spec.home, float)
         self.contact = np.zeros(0)  # the robot's contact force, where it knows it
+        self.contact_source = "not named by the robot server"  # its welcome's, once welcomed
         self.state_time = -np.inf  # our time of the newest state's stamp
         self._tcp = np.zeros(3)
         self._tcp_vel = np.zeros(3)
@@ -197,7 +198,8 @@ class LinkFollower:
                 "dt": welcome["dt"], "dead_time_ms": welcome["dead_time_s"] * 1e3,
                 "align_bound_rad": welcome["align_bound_rad"],
                 "ramp_ms": welcome["ramp_s"] * 1e3,
-                "rejected_at_connect": welcome["rejected"]},
+                "rejected_at_connect": welcome["rejected"],
+                "contact_source": self.contact_source},
         }
 
     # ------------------------------------------------------------------------ messages
@@ -268,6 +270,7 @@ class LinkFollower:
             log.warning("link: the robot server restarted; session open again")
         self.round_trip.add(msg["ack_t"], msg["dwell"], msg.t, now)
         self.welcome, self.boot = msg, msg["boot"]
+        self.contact_source = msg.fields.get("contact_source", self.contact_source)
         self.q = msg.vector("q", self.dof)
         self.states.restart()
         self._handshaking = False

@@ -4,8 +4,10 @@ Never pickle: a pickle from the network runs code on arrival. A message is one m
 with `v` (protocol version), `k` (kind), `seq` (the sender's counter, rising by one per
 message of that kind) and `t` (the sender's `time.perf_counter()` when it was sent), plus the
 kind's fields. Joint and Cartesian vectors travel as little-endian float64 bytes, exact and
-cheap. `decode` refuses anything else — not msgpack, truncated, larger than `MAX_BYTES`, a
-missing, unknown or mistyped field, a non-finite number, another version — with a
+cheap. A field in `OPTIONAL` may be left out (a sender of before it still speaks the same
+version); present, it is checked like any other. `decode` refuses anything else — not
+msgpack, truncated, larger than `MAX_BYTES`, a missing, unknown or mistyped field, a
+non-finite number, another version — with a
 `MessageError` whose `reason` is the counter it goes to; it lets no other exception out.
 """
 
@@ -80,6 +82,7 @@ FIELDS: dict[str, dict[str, Callable[[Any], bool]]] = {
         "upper": _vector, "dt": _number, "dead_time_s": _number, "align_bound_rad": _number,
         "ramp_s": _number, "max_joint_speed": _number, "table_top": _optional_number,
         "boot": _text, "ack_t": _number, "dwell": _number, "rejected": _counters,
+        "contact_source": _text,  # optional: where the robot's contact estimate comes from
     },
     # robot → leader: a hello or command was refused; `code` says why, `reason` in words
     "refuse": {"code": _text, "reason": _text},
@@ -92,7 +95,8 @@ FIELDS: dict[str, dict[str, Callable[[Any], bool]]] = {
         "dwell": _number, "boot": _text,
     },
 }
-_HEADER = 4  # v, k, seq, t
+_HEADER = {"v", "k", "seq", "t"}
+OPTIONAL: dict[str, frozenset[str]] = {"welcome": frozenset({"contact_source"})}
 
 
 @dataclass(frozen=True)
@@ -143,13 +147,15 @@ def decode(data: bytes) -> Message:
         raise MessageError("malformed", f"unknown kind {kind!r}")
     if type(seq) is not int or seq < 0 or not _number(t):
         raise MessageError("malformed", f"{kind}: seq must be an integer >= 0, t a finite float")
-    if len(body) != len(schema) + _HEADER:
-        extra = sorted(map(str, set(body) - set(schema) - {"v", "k", "seq", "t"}))
-        raise MessageError("malformed", f"{kind}: missing field(s) "
-                                        f"{sorted(set(schema) - set(body))} or unknown {extra}")
+    optional = OPTIONAL.get(kind, frozenset())
+    missing = set(schema) - optional - set(body)
+    extra = set(body) - set(schema) - _HEADER
+    if missing or extra:
+        raise MessageError("malformed", f"{kind}: missing field(s) {sorted(missing)} or "
+                                        f"unknown {sorted(map(str, extra))}")
     for key, check in schema.items():
-        if key not in body or not check(body[key]):
-            raise MessageError("malformed", f"{kind}.{key} is missing, mistyped or not finite")
+        if key in body and not check(body[key]):
+            raise MessageError("malformed", f"{kind}.{key} is mistyped or not finite")
     return Message(kind, seq, t, body)
 
 

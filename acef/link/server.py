@@ -7,7 +7,9 @@ align and ramp), steps the backend, and sends the state back to the leader. It n
 for the network: a silent leader costs it nothing, a flood costs it one bounded read.
 
 A leader opens a session with `hello` and gets the robot's spec, limits, home and current
-joints in `welcome`; a version, robot or busy mismatch is refused with the reason. Anything
+joints in `welcome`, and where the backend's contact estimate comes from (`contact_source`,
+where the backend names one; the estimate itself travels in every `state`); a version,
+robot or busy mismatch is refused with the reason. Anything
 that does not decode is refused and counted (`rejected`), and the server keeps serving. A
 second leader is refused while the first one's commands are fresh; once they have stopped
 (the robot holds) a new leader may take over, and must align like any other.
@@ -49,6 +51,8 @@ class RobotServer:
             raise
         self.boot = secrets.token_hex(4)  # a restarted server is another boot
         self.lower, self.upper = backend.joint_limits()
+        source = getattr(backend, "contact_source", None)  # optional on a backend
+        self._source = {} if source is None else {"contact_source": str(source)}
         self.engagement = Engagement(backend.q, self.lower, self.upper, self.config)
         self.session: bytes | None = None  # the leader's routing id
         self.client = ""
@@ -183,7 +187,7 @@ class RobotServer:
                    max_joint_speed=self.config.max_joint_speed,
                    table_top=None if b.table_top_in_base is None else float(b.table_top_in_base),
                    boot=self.boot, ack_t=msg.t, dwell=time.perf_counter() - now,
-                   rejected=dict(self.rejected))
+                   rejected=dict(self.rejected), **self._source)
 
     def _command(self, peer: bytes, msg: Message, now: float) -> None:
         if peer != self.session:
