@@ -29,8 +29,11 @@ def test_robot_checks_report_firmware_mode_and_an_error_with_its_fix(capsys):
     error = faulty["robot errors"]
     assert error.status == "fail" and "C31" in error.detail and "free it" in error.fix
     assert faulty["robot warnings"].status == "warn" and "W12" in faulty["robot warnings"].detail
+    source = healthy["robot contact source"]
+    assert source.status == "ok" and "momentum observer" in source.detail
     out = capsys.readouterr().out
     assert "[fail] robot errors: controller error C31" in out
+    assert "robot contact source: momentum observer on the reported joint torques" in out
 
 
 def test_an_unreachable_robot_fails_with_the_fix():
@@ -52,6 +55,8 @@ def test_ur_checks_read_the_rtde_stream_and_name_a_protective_stop_with_its_fix(
         stopped = _by_name(doctor.check_ur(host))
     assert healthy["robot rtde"].status == "ok" and healthy["robot mode"].status == "ok"
     assert healthy["robot safety"].status == "ok" and healthy["robot safety"].detail == "normal"
+    source = healthy["robot contact source"]
+    assert "actual_TCP_force" in source.detail and len(source.data["tcp_force_N"]) == 3
     safety = stopped["robot safety"]
     assert safety.status == "fail" and safety.detail == "protective stop"
     assert "unlock the protective stop" in safety.fix

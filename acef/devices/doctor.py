@@ -454,8 +454,9 @@ def _reachable(ip: str, port: int, timeout_s: float = 1.0) -> str:
 
 def check_xarm(ip: str, port: int | None = None) -> list[Check]:
     """An xArm controller at `ip`: reachable (commands and the 30003 report), its firmware and
-    arm, its mode and state, and its errors and warnings, each with the fix. Read-only: the
-    arm is not enabled and does not move."""
+    arm, its mode and state, and its errors and warnings, each with the fix; and where acef's
+    adapter takes the contact force from. Read-only: the arm is not enabled and does not
+    move."""
     from acef.followers import xarm
 
     command_port = xarm.CONTROL_PORT if port is None else port
@@ -487,6 +488,8 @@ def check_xarm(ip: str, port: int | None = None) -> list[Check]:
             checks.append(Check("robot firmware", "ok", detail, data=data))
         checks.append(_xarm_mode_state(api))
         checks.extend(_xarm_errors(api))
+        checks.append(Check("robot contact source", "ok", xarm.CONTACT_SOURCE,
+                            data={"contact_source": xarm.CONTACT_SOURCE}))
     finally:
         api.disconnect()
     return checks
@@ -557,8 +560,9 @@ def exit_code(checks: Sequence[Check]) -> int:
 
 def check_ur(ip: str) -> list[Check]:
     """A UR e-Series controller at `ip`: its RTDE stream (TCP 30004, through ur_rtde's receive
-    interface), its robot mode and safety mode, each with the fix. Read-only: nothing is
-    uploaded, the arm does not move."""
+    interface), its robot mode and safety mode, each with the fix; and the contact source
+    acef's adapter uses with its reading now. Read-only: nothing is uploaded, the arm does
+    not move."""
     from acef.followers import ur
 
     why = _reachable(ip, ur.RTDE_PORT)
@@ -578,6 +582,7 @@ def check_ur(ip: str) -> list[Check]:
         while receive.getTimestamp() <= 0.0 and time.monotonic() < deadline:
             time.sleep(0.01)
         mode, safety = int(receive.getRobotMode()), int(receive.getSafetyMode())
+        force = [round(f, 1) for f in receive.getActualTCPForce()[:3]]
     finally:
         receive.disconnect()
     checks = [Check("robot rtde", "ok", f"{ip}:{ur.RTDE_PORT} streams RTDE")]
@@ -595,4 +600,6 @@ def check_ur(ip: str) -> list[Check]:
         checks.append(Check("robot safety", "fail", words, ur.SAFETY_FIXES.get(
             safety, "see the teach pendant, fix it, then start again"),
             {"safety_mode": safety}))
+    checks.append(Check("robot contact source", "ok", f"{ur.CONTACT_SOURCE}; reads {force} N now",
+                        data={"contact_source": ur.CONTACT_SOURCE, "tcp_force_N": force}))
     return checks

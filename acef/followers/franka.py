@@ -63,6 +63,7 @@ FIXES = {
 TORQUE_LIMITS = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])  # N·m, Franka's datasheet
 FEEDFORWARD_SHARE = 0.25  # of a joint's torque limit the inertial feed-forward may take
 QDD_FILTER_S = 0.02
+CONTACT_SOURCE = "libfranka's external wrench estimate (O_F_ext_hat_K, sign flipped to on-robot)"
 
 
 def error_words(message: str) -> str:
@@ -192,7 +193,7 @@ class PandaFollower(RealFollower):
     @property
     def contact_source(self) -> str:
         """Where `contact_force` comes from, for summaries and the doctor."""
-        return "libfranka's external wrench estimate (O_F_ext_hat_K, sign flipped to on-robot)"
+        return CONTACT_SOURCE
 
     def contact_force(self) -> np.ndarray:
         """The force the environment exerts on the robot at the stiffness frame (N, base

@@ -49,7 +49,8 @@ FREQUENCY = 500.0  # e-Series; a CB3 runs at 125 Hz
 RTDE_PORT = 30004
 VARIABLES = ["timestamp", "actual_q", "actual_qd", "actual_TCP_force", "robot_mode",
              "safety_mode", "runtime_state", "safety_status_bits"]
-DOCTOR_VARIABLES = ["timestamp", "robot_mode", "safety_mode"]
+DOCTOR_VARIABLES = ["timestamp", "robot_mode", "safety_mode", "actual_TCP_force"]
+CONTACT_SOURCE = "the UR's flange force/torque sensor (actual_TCP_force over RTDE, zeroed at start)"
 SAFETY_MODES = {1: "normal", 2: "reduced", 3: "protective stop", 4: "recovery",
                 5: "safeguard stop", 6: "system emergency stop", 7: "robot emergency stop",
                 8: "violation", 9: "fault"}
@@ -223,7 +224,7 @@ class URFollower(RealFollower):
     @property
     def contact_source(self) -> str:
         """Where `contact_force` comes from, for summaries and the doctor."""
-        return "the UR's flange force/torque sensor (actual_TCP_force over RTDE, zeroed at start)"
+        return CONTACT_SOURCE
 
     def contact_force(self) -> np.ndarray:
         """The force the environment exerts on the tool (N, base frame; `actual_TCP_force`'s

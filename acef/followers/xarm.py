@@ -66,6 +66,7 @@ MAX_FILLED_FRAMES = 10  # dropped reports the observer is fed interpolated state
 # The force's 20 ms low-pass takes out the noise the 100 Hz velocity differences carry; the
 # tare is taken over 0.3 s at rest while connecting.
 OBSERVER = ObserverConfig(gain=25.0, smoothing_s=0.02, tare_s=0.3)
+CONTACT_SOURCE = "momentum observer on the reported joint torques (spec model)"
 SERVO_MODE = 1
 MOVING, READY, STOPPED = 1, 2, 4
 STATES = {0: "starting", 1: "moving", 2: "ready", 3: "paused", 4: "stopped", 5: "stopped"}
@@ -299,9 +300,8 @@ class XArmFollower(RealFollower):
     @property
     def contact_source(self) -> str:
         """Where `contact_force` comes from, for summaries and the doctor."""
-        gain = self.observer_config.gain
-        return (f"momentum observer on the reported joint torques (spec model, "
-                f"K = {gain:g}/s at the {1.0 / self.report_period:.0f} Hz report)")
+        return (f"{CONTACT_SOURCE[:-1]}, K = {self.observer_config.gain:g}/s at the "
+                f"{1.0 / self.report_period:.0f} Hz report)")
 
     def _motor_torque(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The reported torque less the joints' dry friction the spec's model knows (the
