@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from acef.assembly.session import sim_operator_on
+from acef.assembly.session import run_teleop, sim_operator_on
 from acef.cli.main import main
 from acef.emulators.process import EmulatorProcess, loopback_host
 from acef.feedback.spring import FeedbackConfig
@@ -85,3 +85,15 @@ def test_acef_teleop_runs_on_the_emulated_xarm(capsys):
     out = capsys.readouterr().out
     assert code == 0 and "stopped by time" in out
     assert status["servo_commands"] > 100 and status["state"] == 4  # streamed, then stopped
+
+
+@pytest.mark.parametrize("mode", ["observer", "paper"])
+def test_the_summary_names_the_cue_mode_and_the_contact_source(mode):
+    host = loopback_host(30003)
+    with EmulatorProcess("acef.emulators.xarm:XArmEmulator", spec="xarm7",
+                         host=host) as emu:
+        result = run_teleop("xarm7", seconds=0.5, feedback=FeedbackConfig(mode=mode),
+                            backend="xarm", robot_ip=host,
+                            robot_port=emu.address["control_port"])
+    assert result.cue.startswith(f"cue: {mode} mode; contact source: momentum observer on "
+                                 "the reported joint torques"), result.cue

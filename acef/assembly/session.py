@@ -15,7 +15,8 @@ workspace is anchored where the robot stands. On a real robot the simulated oper
 `touch_plan` (onto the table slowly) and holds still while it feels more than `REAL_PAUSE_N`:
 a position-servoed arm pushes as hard as its motors allow, and would stop on a collision error.
 `leader_type="joint_copy"` is a GELLO-style replica instead (`open_joint_copy_session`: read
-only, no IMU, no force cue).
+only, no IMU, no force cue). Every result's `cue` line names the cue mode and where the
+follower's contact force comes from (`acef.teleop.session.cue_line`).
 """
 
 from __future__ import annotations

@@ -80,6 +80,17 @@ class SessionResult:
     rate_hz: float
     loop: dict  # `TeleopLoop.telemetry()`: deadlines, lateness, IK, stage timings
     stopped_by: str
+    cue: str  # `cue_line`: what the operator felt and where its force came from
+
+
+def cue_line(loop: TeleopLoop | JointCopyLoop) -> str:
+    """The cue mode and the follower's contact source in one line, for every summary: a
+    figure means something different with each (the paper's tracking error, or an estimate
+    of the contact force from one adapter's source)."""
+    source = getattr(loop.follower, "contact_source", "not named by this follower")
+    if isinstance(loop, JointCopyLoop):
+        return f"cue: none (a joint-copy leader renders no force); contact source: {source}"
+    return f"cue: {loop.cue.config.mode} mode; contact source: {source}"
 
 
 def open_hardware_session(
@@ -174,4 +185,4 @@ def drive(loop: TeleopLoop | JointCopyLoop, seconds: float | None,
         stopped_by = "interrupt"
     elapsed = time.perf_counter() - start
     return SessionResult(ticks, elapsed, ticks / elapsed if elapsed > 0 else 0.0,
-                         loop.telemetry(), stopped_by)
+                         loop.telemetry(), stopped_by, cue_line(loop))
