@@ -205,10 +205,10 @@ def test_contact_force_from_joint_torques_follows_the_true_contact(robot):
     true = np.stack([np.interp(t, truth[:, 0], truth[:, k]) for k in (1, 2, 3)], axis=1)
     contact = true[:, 2] > 2.0
     assert contact.sum() > 150  # more than 1.5 s of contact
-    assert np.corrcoef(true[:, 2], estimate[:, 2])[0, 1] > 0.7
+    assert np.corrcoef(true[:, 2], estimate[:, 2])[0, 1] > 0.9  # 0.99 on an idle host
     held = contact & (np.arange(len(t)) > np.argmax(contact) + 100)
     ratio = np.median(estimate[held, 2]) / np.median(true[held, 2])
-    assert 0.6 < ratio < 1.4
+    assert 0.8 < ratio < 1.2  # 0.98–0.99 on an idle host
     lift = tcp[held, 2] - fk[held, 2]  # the cue: the TCP reads above where the arm is
     deadband = CueConfig().deadband
     assert np.median(lift) == pytest.approx((np.median(estimate[held, 2]) - deadband) / 1000.0,
@@ -216,7 +216,7 @@ def test_contact_force_from_joint_torques_follows_the_true_contact(robot):
     free = true[:, 2] < 0.1
     # free motion reads below the press (how far below depends on how loaded the host is:
     # stalls jerk the arm between two 100 Hz reports)
-    assert np.percentile(np.linalg.norm(estimate[free], axis=1), 95) < np.median(
+    assert np.percentile(np.linalg.norm(estimate[free], axis=1), 95) < 0.5 * np.median(
         estimate[held, 2])
 
 

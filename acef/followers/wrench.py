@@ -47,8 +47,11 @@ class CueConfig:
 
 
 class ReportDerivatives:
-    """q̇ from positions a robot reports at a fixed `period` (s) without timestamps,
-    low-passed with time constant `tau` (s), and the frame each report is.
+    """q̇ from positions a robot reports at a fixed `period` (s) without timestamps: the
+    difference since the previous report over the frames between them, unfiltered (the
+    momentum observer wants the arm's own velocity; a low-pass here lags its momentum behind
+    its torques, which read as a force in free motion — 3 N rms with 10 ms on the emulated
+    xArm against 1.1 N without — and the observer smooths its force itself).
 
     Each report is placed on the robot's frame clock: the frame after the previous one, or
     later when reports were dropped, by its arrival time against a clock that follows the
@@ -56,10 +59,8 @@ class ReportDerivatives:
     the robot's motion, and must not become a spike in q̇.
     """
 
-    def __init__(self, q0: np.ndarray, period: float, tau: float = 0.01,
-                 clock_gain: float = 0.02):
+    def __init__(self, q0: np.ndarray, period: float, clock_gain: float = 0.02):
         self.period = period
-        self.tau = tau
         self.clock_gain = clock_gain
         self.q = np.array(q0, dtype=float)
         self.qd = np.zeros_like(self.q)
@@ -74,9 +75,7 @@ class ReportDerivatives:
             return self.qd
         frame = max(self.frame + 1, round((t - self.origin) / self.period))
         self.origin += self.clock_gain * (t - (self.origin + frame * self.period))
-        dt = (frame - self.frame) * self.period
+        self.qd = (q - self.q) / ((frame - self.frame) * self.period)
         self.frame = frame
-        alpha = dt / (dt + self.tau)
-        self.qd = self.qd + alpha * ((q - self.q) / dt - self.qd)
         self.q[:] = q
         return self.qd

@@ -9,7 +9,7 @@ While running, the loop's `step` only posts its newest target. A command thread
 (`CommandStream`) sends `set_servo_angle_j` at ≤ 250 Hz (the controller's ceiling; mode 1 runs
 only the latest), each command bounded by `MotionGuard` (start check, ramp, speed and
 acceleration per step, joint limits, never a non-finite value). Every report (≈ 100 Hz) updates
-the state: joints, their filtered velocities, FK, and the contact force: the reported joint
+the state: joints, their velocities, FK, and the contact force: the reported joint
 torques go into the generalized-momentum observer on the spec's model
 (`acef.feedback.observer`, see `OBSERVER`), which needs no joint acceleration. For the paper
 cue mode the force also offsets the reported TCP by F/k_cue (`acef.followers.wrench`).
