@@ -464,7 +464,7 @@ def test_the_leader_learns_the_contact_source_and_gets_the_estimate_with_the_sta
             time.sleep(tick)
     finally:
         link.close()
-    stop_server(server)
+    assert stop_server(server)["contact_source"] == link.contact_source
     free, pressed = np.array(free), np.array(pressed)
     assert len(pressed) > 1000  # a second and more at the bottom
     held = np.median(pressed[-500:], axis=0)

@@ -119,6 +119,7 @@ class RobotServer:
             "dead_time_ms": self.config.dead_time_s * 1e3,
             "align_bound_rad": self.config.align_bound_rad, "ramp_ms": self.config.ramp_s * 1e3,
             "max_joint_speed": self.config.max_joint_speed, "dt": self.backend.dt,
+            "contact_source": self._source.get("contact_source"),
         }
 
     def close(self) -> None:
