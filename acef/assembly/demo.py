@@ -37,21 +37,26 @@ from acef.view.web import LOOPBACK
 NOMINAL_SECONDS = 10.8
 
 
-def demo_plan(seconds: float = NOMINAL_SECONDS):
-    """The demo's plan in the robot frame, stretched to `seconds`; the gripper stays closed."""
+def demo_plan(seconds: float = NOMINAL_SECONDS, clearance: float = 0.0):
+    """The demo's plan in the robot frame, stretched to `seconds`; the gripper stays closed.
+
+    Depths are taken at the surface the hand touches (`clearance` above the table top:
+    `acef.assembly.cue.touch_clearance`) and stay inside a real arm's envelope: a press 5 mm
+    and a drag 4 mm below the surface load a Panda's soft follower with about 15-25 N,
+    under the 40 N its collision reflex stops at (the demo's follower has that reflex on)."""
     k = seconds / NOMINAL_SECONDS
 
     def plan(home: np.ndarray, table: float) -> RobotWaypoints:
-        c = np.array([home[0], 0.0, table])
+        c = np.array([home[0], 0.0, table + clearance])
         side = np.array([0.0, 0.15, 0.0])
         up = np.array([0.0, 0.0, 0.15])
-        z = np.array([0.0, 0.0, 0.01])
+        mm = np.array([0.0, 0.0, 0.001])
         steps = [
             (1.0, home, "rest"),
-            (1.5, c + 3 * z, "approach"),
-            (1.0, c - 2 * z, "contact"),
-            (1.0, c - 5 * z, "press"),
-            (1.5, c + side - 4 * z, "drag"),
+            (1.5, c + 10 * mm, "approach"),
+            (1.0, c - 1 * mm, "contact"),
+            (1.0, c - 5 * mm, "press"),
+            (2.0, c + 0.5 * side - 2 * mm, "drag"),
             (1.0, c + side + up, "lift"),
             (0.6, c - side + up, "fast"),
             (0.6, c + side + up, "fast"),

@@ -62,7 +62,7 @@ class ContactCue:
             if size > 0.0:
                 engage = size / c.max_force
                 force = (size / norm) * (self.workspace.rotation.T @ contact)
-                force -= c.damping * engage * tip_velocity
+                force -= c.contact_damping * engage * tip_velocity
                 total = math.sqrt(force.dot(force))
                 if total > c.max_force:
                     force *= c.max_force / total

@@ -39,14 +39,14 @@ class FeedbackConfig:
     """Parameters of the force cue. Stiffness in N/m and damping in N·s/m at the leader tip.
 
     `mode`: "observer" renders the follower's contact-force estimate (`acef.feedback.contact`:
-    `deadband` N of contact, the cap reached at `contact_limit` N, None: the robot's);
-    "paper" renders the tracking error through the paper's factor and this spring
-    (`alpha`, `v_ref`, `velocity_term`, `offset_scale`, `stiffness`, `speed_hold_s`).
-    `max_force` caps both; `damping` serves both.
+    `deadband` N of contact, the cap reached at `contact_limit` N, None: the robot's; a damper
+    of up to `contact_damping` N·s/m, engaged as the cue is, for passivity); "paper" renders
+    the tracking error through the paper's factor and this spring (`alpha`, `v_ref`,
+    `velocity_term`, `offset_scale`, `stiffness`, `damping`, `speed_hold_s`). `max_force`
+    caps both.
     """
 
     enabled: bool = True
-    mode: str = "observer"
     velocity_term: str = "v2"
     alpha: float = 1.0 / 0.001**2
     v_ref: float = 0.002
@@ -55,8 +55,10 @@ class FeedbackConfig:
     damping: float = 8.0
     max_force: float = 4.0
     speed_hold_s: float = 0.0
+    mode: str = "observer"
     deadband: float = 1.5
     contact_limit: float | None = None
+    contact_damping: float = 60.0
 
     def __post_init__(self) -> None:
         velocity_term(self.velocity_term)
@@ -65,8 +67,10 @@ class FeedbackConfig:
         limit = self.contact_limit
         if limit is not None and not (math.isfinite(limit) and limit > 0):
             raise InputError(f"feedback contact_limit must be a positive force (N), got {limit}")
-        if not (math.isfinite(self.deadband) and self.deadband >= 0):
-            raise InputError(f"feedback deadband must be >= 0 (N), got {self.deadband}")
+        for name in ("deadband", "contact_damping"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"feedback {name} must be >= 0, got {value}")
         for name in ("alpha", "v_ref", "stiffness", "max_force"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):

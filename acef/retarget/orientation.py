@@ -4,6 +4,12 @@ At calibration the hand's IMU reading and the robot's TCP orientation are taken 
 Afterwards the hand's rotation since calibration, expressed in the leader's base frame, is
 carried into the robot's base frame (through the workspace rotation) and applied to the TCP's
 calibration orientation. Quaternions are wxyz.
+
+The target is low-passed (`smoothing_s`, 20 ms in the loop): an IMU's sample-to-sample jitter
+(±2 mrad) becomes joint-target jitter through the IK, and the controller's velocity and
+acceleration feed-forward differentiate it twice; unfiltered, that torque noise made the
+follower's fingers chatter on the table in every cue mode. A hand does not turn faster than
+the filter follows.
 """
 
 from __future__ import annotations
@@ -21,7 +27,12 @@ def _quat(rotation: np.ndarray) -> np.ndarray:
 
 
 class OrientationMap:
-    def __init__(self, robot_reference: np.ndarray, workspace_rotation: np.ndarray | None = None):
+    def __init__(self, robot_reference: np.ndarray, workspace_rotation: np.ndarray | None = None,
+                 smoothing_s: float = 0.0, dt: float = 0.001):
+        if not (math.isfinite(smoothing_s) and smoothing_s >= 0 and dt > 0):
+            raise ValueError(f"need smoothing_s >= 0 and dt > 0, got {smoothing_s}, {dt}")
+        self._blend = 1.0 - math.exp(-dt / smoothing_s) if smoothing_s > 0 else 1.0
+        self._smoothed: np.ndarray | None = None
         self.robot_reference = np.asarray(robot_reference, dtype=float) / np.linalg.norm(
             robot_reference
         )
@@ -35,6 +46,7 @@ class OrientationMap:
     def calibrate(self, hand_quat: np.ndarray) -> None:
         """The hand's current orientation now corresponds to the robot reference."""
         mujoco.mju_negQuat(self._hand_reference_inv, hand_quat / np.linalg.norm(hand_quat))
+        self._smoothed = None
 
     def target(self, hand_quat: np.ndarray) -> np.ndarray:
         """Robot TCP target = M · (q_hand · q_ref⁻¹) · M⁻¹ · q_robot_reference."""
@@ -43,7 +55,17 @@ class OrientationMap:
         mujoco.mju_mulQuat(b, self._map, a)
         mujoco.mju_mulQuat(a, b, self._map_inv)  # the same delta in the robot frame
         mujoco.mju_mulQuat(out, a, self.robot_reference)
-        return out / math.sqrt(float(out @ out))
+        out /= math.sqrt(float(out @ out))
+        if self._blend >= 1.0:
+            return out.copy()
+        if self._smoothed is None:
+            self._smoothed = out.copy()
+        elif float(out @ self._smoothed) < 0.0:  # q and −q are one rotation: take the near one
+            out *= -1.0
+        smoothed = self._smoothed
+        smoothed += self._blend * (out - smoothed)
+        smoothed /= math.sqrt(float(smoothed @ smoothed))
+        return smoothed.copy()
 
 
 def gripper_command(trigger: float, deadband: float = 0.05) -> float:

@@ -68,7 +68,7 @@ class ArmModel:
         mujoco.mj_fwdVelocity(self.model, d)
         mujoco.mj_fullM(self.model, d, self._mass)
         free = d.qfrc_passive[self._dof] - d.qfrc_bias[self._dof]
-        return self._mass[self._dof][:, self._dof], free
+        return self._mass[self._dof][:, self._dof].copy(), free  # a copy: the next call overwrites
 
     def tcp_position(self) -> np.ndarray:
         return self.data.site_xpos[self.index.tcp_site].copy()

@@ -112,8 +112,9 @@ class SimFollower:
         self.model_error = model_error or ModelError()
         self.model.dof_frictionloss[self.index.dof] = self.model_error.friction(
             self.index.torque_limits)
-        self.observer = MomentumObserver(ArmModel(spec, self.model_error.mass_scale),
-                                         self.dt, observer)
+        bound = tuple(self.model_error.friction(self.index.torque_limits))
+        self.observer = MomentumObserver(ArmModel(spec, self.model_error.mass_scale), self.dt,
+                                         observer or ObserverConfig(friction_bound=bound))
         self._noise = np.random.default_rng(seed)
         self._tau = np.zeros(spec.dof)
         if reflex_N is not None and not (np.isfinite(reflex_N) and reflex_N > 0):

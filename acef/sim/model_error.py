@@ -17,18 +17,20 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from acef.errors import InputError
+from acef.feedback.observer import FRICTION_MIN_NM, FRICTION_SHARE
 
 
 @dataclass(frozen=True)
 class ModelError:
     """`mass_scale`: the estimator's masses and inertias over the plant's. Unmodelled Coulomb
     friction per plant joint: `friction_share` of its torque limit, at least `friction_min`
-    N·m (a Panda: 0.8 N·m on its 87 N·m joints, 0.4 on its 12 N·m ones). Noise σ on what the
+    N·m (a Panda: 0.8 N·m on its 87 N·m joints, 0.4 on its 12 N·m ones; the observer's
+    friction bound defaults to the same figures: the bound is tight). Noise σ on what the
     estimator reads: `torque_noise` N·m, `velocity_noise` rad/s."""
 
     mass_scale: float = 1.1
-    friction_share: float = 0.01
-    friction_min: float = 0.4
+    friction_share: float = FRICTION_SHARE
+    friction_min: float = FRICTION_MIN_NM
     torque_noise: float = 0.2
     velocity_noise: float = 1e-3
 

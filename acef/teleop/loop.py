@@ -44,6 +44,8 @@ from acef.teleop.interfaces import (
 )
 from acef.teleop.telemetry import StageTimes
 
+ORIENTATION_SMOOTHING_S = 0.02  # the IMU's jitter off the target (`acef.retarget.orientation`)
+
 
 class Simulated(Protocol):
     def advance(self, dt: float) -> None: ...
@@ -144,7 +146,8 @@ class TeleopLoop:
         the host fall silent while the IK model compiles.
         """
         workspace = clutch.workspace
-        orientation = OrientationMap(ik.tcp_pose()[1], workspace.rotation)
+        orientation = OrientationMap(ik.tcp_pose()[1], workspace.rotation,
+                                     ORIENTATION_SMOOTHING_S, follower.dt)
         orientation.calibrate(imu.orientation())
         cue = make_cue(feedback or FeedbackConfig(), workspace, ik.spec.contact_limit)
         return cls(leader, arm, imu, follower, ik, clutch, orientation, cue,
