@@ -314,7 +314,7 @@ def test_sensed_contact_is_a_trailing_20_ms_average():
     contact[k:, 2] = 8.0
     zeros3, zeros1 = np.zeros((n, 3)), np.zeros(n)
     log = RunLog(np.arange(n) / FS, np.array(["x"] * n), zeros3, zeros3, contact, zeros1,
-                 zeros3, zeros3, zeros3, zeros3, zeros1, zeros3, zeros3)
+                 zeros3, zeros3, zeros3, zeros3, zeros1, zeros3, zeros3, zeros3)
     sensed = log.sensed_contact(FS)
     assert np.all(sensed[:k] == 0.0)
     assert sensed[k + 9, 2] == pytest.approx(8.0 * 10 / 20)  # 20 ms window at 1 kHz

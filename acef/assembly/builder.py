@@ -154,8 +154,8 @@ def build_sim_teleop(
     With `drive` the loop drives that follower instead (a robot server's, `acef.link`): the
     simulated one then only lends the operator its scene to plan in. `model_error`: how the
     follower's contact estimator is wrong (default: as a real arm's; `EXACT`: the upper
-    bound). With `reflex` the follower stops like a real arm when its contact estimate passes
-    the spec's `contact_limit` (`SimFollower.reflex` says when).
+    bound). The follower notes when its contact estimate first passes the spec's
+    `contact_limit` (`SimFollower.reflex`); with `reflex` it also stops there, as a real arm.
     """
     if device not in DEVICES:
         raise InputError(f"unknown device '{device}'; valid: {', '.join(DEVICES)}")
@@ -189,7 +189,7 @@ def build_sim_teleop(
         model_xml = portable_scene_xml(spec, scene)
         scene = mujoco.MjSpec.from_string(model_xml)
     follower = SimFollower(spec, layout, scene=scene, model_error=model_error,
-                           reflex_N=spec.contact_limit if reflex else None,
+                           stop_on_reflex=reflex,
                            seed=int(follower_seed.generate_state(1)[0]))
     if task is not None:
         task.reset(follower.model, follower.data, task_rng)

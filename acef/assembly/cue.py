@@ -9,7 +9,10 @@ hangs on the TCP (0.1–0.6 kg, the stacking task's premise); the rendered verti
 load gives the weight discrimination.
 
 Both run the real loop through `build_sim_teleop`, the demo's logging (`run_scenario`) and the
-cue metrics (`acef.metrics.cue`).
+cue metrics (`acef.metrics.cue`), with the follower's contact estimator as wrong as a real
+arm's (`acef.sim.model_error`; `EXACT` for the upper bound); a scenario whose contact estimate
+passes the robot's contact limit, where a real arm's collision reflex would stop it, says so
+(`reflex`; `CueSetup.reflex` makes the follower stop there too).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from acef.metrics.cue import (
     CueParams,
     cue_report,
     in_contact_fidelity,
+    reference_cues,
     signed_correlation,
     weight_discrimination,
 )
@@ -45,12 +49,13 @@ from acef.robots.registry import get_spec
 from acef.robots.scene import TABLE
 from acef.robots.spec import RobotSpec
 from acef.sim.follower import SimFollower
+from acef.sim.model_error import ModelError
 
 GRAVITY = 9.81
 # (approach speed at the surface in m/s, depth of the target below it in m): each speed
-# with a light (~15 N) and a firm (~40 N) press on the Panda
-PRESSES = ((0.02, 0.005), (0.10, 0.010), (0.05, 0.005), (0.02, 0.010), (0.10, 0.005),
-           (0.05, 0.010))
+# with a light (~10 N) and a firm (~25 N) press on the Panda, under its 40 N contact limit
+PRESSES = ((0.02, 0.004), (0.10, 0.008), (0.05, 0.004), (0.02, 0.008), (0.10, 0.004),
+           (0.05, 0.008))
 HOVER = 0.015  # each press starts this far above the table (m)
 PAYLOADS_KG = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
 PAYLOAD_HOLD_S = 1.2  # per payload; the mean is taken over its second half
@@ -60,7 +65,8 @@ PAYLOAD_HOLD_S = 1.2  # per payload; the mean is taken over its second half
 class CueSetup:
     """Everything a cue scenario varies: the cue's parameters, the workspace scale, the
     follower's PD gains (a factor on the spec's Kp; Kd by its square root, as the soft
-    controller scales them) and the operator's hand."""
+    controller scales them), the operator's hand, how wrong the follower's contact estimator
+    is (None: as a real arm's) and whether it stops at its collision reflex."""
 
     robot: str = "panda"
     feedback: FeedbackConfig = field(default_factory=FeedbackConfig)
@@ -68,6 +74,8 @@ class CueSetup:
     follower_gain: float = 1.0
     hand: HandImpedance | None = None
     seed: int = 0
+    model_error: ModelError | None = None
+    reflex: bool = False
 
     def spec(self) -> RobotSpec:
         spec = get_spec(self.robot)
@@ -78,7 +86,8 @@ class CueSetup:
 
     def build(self, plan: Plan) -> SimTeleop:
         return build_sim_teleop(self.spec(), ScriptedPlan(plan), feedback=self.feedback,
-                                hand=self.hand, seed=self.seed, scale=self.scale)
+                                hand=self.hand, seed=self.seed, scale=self.scale,
+                                model_error=self.model_error, reflex=self.reflex)
 
 
 def crossing_duration(above: float, below: float, speed: float) -> float:
@@ -130,8 +139,26 @@ def press_hold_release_plan(presses: tuple[tuple[float, float], ...] = PRESSES,
     return plan
 
 
-def cue_params(config: FeedbackConfig) -> CueParams:
-    return CueParams(cap=config.max_force)
+def cue_params(config: FeedbackConfig, contact_limit: float | None = None) -> CueParams:
+    """The metrics' thresholds for this cue: its cap, and proportionality judged up to the
+    follower's contact limit (the config's, the robot's, or the metrics' 40 N)."""
+    limit = config.contact_limit if config.contact_limit is not None else contact_limit
+    return CueParams(cap=config.max_force,
+                     **({"proportional_up_to": limit} if limit is not None else {}))
+
+
+def reference_figures(log: RunLog, fs: float, params: CueParams) -> dict[str, dict]:
+    """The target figures of the cues this run's cue must beat (`reference_cues`: an on/off
+    indicator and mirrored copies, made from this run's cue and judged on its contact)."""
+    contact = log.sensed_contact(fs)
+    return {name: target_values(cue_report(signal, contact, fs, params))
+            for name, signal in reference_cues(log.rendered_force, contact, params).items()}
+
+
+def reflex_note(system: SimTeleop) -> str | None:
+    """What the follower's reflex did in this run, in words (None: it did not trip)."""
+    reflex = system.follower.reflex
+    return None if reflex is None else str(reflex)
 
 
 def run_press_hold_release(setup: CueSetup | None = None,
@@ -144,7 +171,10 @@ def run_press_hold_release(setup: CueSetup | None = None,
     log, _ = run_scenario(system, system.duration)
     fs = 1.0 / system.loop.dt
     report = cue_report(log.rendered_force, log.sensed_contact(fs), fs,
-                        cue_params(setup.feedback))
+                        cue_params(setup.feedback, setup.spec().contact_limit))
+    report["reflex"] = reflex_note(system)
+    report["references"] = reference_figures(log, fs, cue_params(setup.feedback,
+                                                                 setup.spec().contact_limit))
     report["presses"] = [{"approach_m_s": v, "depth_m": d} for v, d in presses]
     report["onset_by_speed"] = onset_by_speed(report, log.label, fs)
     report["passivity"] = leader_passivity(log, fs)
@@ -179,7 +209,8 @@ def estimator_ceiling(system: SimTeleop, log: RunLog, fs: float) -> dict:
 
     - `delta_ee`: the tracking error the paper's cue is built on, −Δee;
     - `joint_statics`: the contact force the follower's joint PD balances at rest,
-      F = −(Jᵀ)⁺·Kp·(q* − q) (a sensorless estimate that knows the controller's gains).
+      F = −(Jᵀ)⁺·Kp·(q* − q) (a sensorless estimate that knows the controller's gains);
+    - `observer`: the follower's momentum-observer estimate, the observer cue's input.
     """
     follower = system.follower
     data = mujoco.MjData(follower.model)
@@ -196,9 +227,11 @@ def estimator_ceiling(system: SimTeleop, log: RunLog, fs: float) -> dict:
     contact = log.sensed_contact(fs)
     params = CueParams()
     out = {}
-    for name, signal in (("delta_ee", -log.delta_ee), ("joint_statics", statics)):
+    for name, signal in (("delta_ee", -log.delta_ee), ("joint_statics", statics),
+                         ("observer", log.contact_estimate)):
         fidelity = in_contact_fidelity(signal, contact, math.inf, params.contact_on,
-                                       params.proportional_up_to)
+                                       params.proportional_up_to, fs=fs,
+                                       min_s=params.min_fidelity_s)
         out[name] = {"in_contact_r": fidelity["r"],
                      "pooled_r": signed_correlation(signal, contact)["r_pooled"]}
     return out
@@ -229,28 +262,38 @@ def run_payloads(setup: CueSetup | None = None,
 
 
 PASSIVITY_TOLERANCE_J = 1e-3  # the observer may dip this far below zero (numerical energy)
-# The issue's targets for the cue: figure -> (bound, "max" or "min", what it says)
+# Issue 24's targets for the default cue: figure -> (bound, "max" or "min", what it says)
 TARGETS: dict[str, tuple[float, str, str]] = {
-    "onset_median_s": (0.040, "max", "onset ≤ 40 ms (median over contact events)"),
-    "in_contact_r": (0.8, "min", "in-contact r ≥ 0.8 (contact up to 40 N, below the cap)"),
-    "share_at_cap": (0.2, "max", "≤ 20 % of in-contact samples (up to 40 N) at the cap"),
-    "free_motion_rms_N": (0.3, "max", "free-motion rms ≤ 0.3 N (every non-contact sample)"),
-    "passivity_min_energy_J": (-PASSIVITY_TOLERANCE_J, "min",
-                               "passivity observer ≥ -1 mJ (its tolerance)"),
-    "weight_span_N": (2.0, "min", "2 N between the 0.1 kg and the 0.6 kg payload"),
+    "in_contact_r": (0.85, "min", "in-contact r ≥ 0.85 (contact 1 N to the contact limit)"),
+    "signed_r_min": (0.8, "min", "signed r ≥ 0.8 on every axis that carries contact"),
+    "angle_median_deg": (20.0, "max", "cue-to-contact angle ≤ 20° (median, in contact)"),
+    "onset_median_s": (0.020, "max", "onset ≤ 20 ms (median over contact events)"),
+    "release_median_s": (0.050, "max", "release ≤ 50 ms (median)"),
+    "share_at_cap": (0.10, "max", "≤ 10 % of in-contact samples at the cap below the limit"),
+    "free_motion_rms_N": (0.2, "max", "free-motion rms ≤ 0.2 N (every non-contact sample)"),
+    "weight_span_N": (1.0, "min", "≥ 1 N between the 0.1 kg and the 0.6 kg payload"),
+    "passivity_min_axis_J": (-PASSIVITY_TOLERANCE_J, "min",
+                             "passivity observer ≥ -1 mJ on every axis"),
 }
 
 
 def target_values(cue: dict, weight: dict | None = None,
-                  passivity_min_energy_J: float | None = None) -> dict[str, float | None]:
-    """The figures the targets bound, from a cue report (and the payload scenario)."""
+                  passivity: dict | None = None) -> dict[str, float | None]:
+    """The figures the targets bound, from a cue report (with its `contact_axes`), the payload
+    scenario and the leader's passivity observer (its per-axis energies)."""
+    signed = [cue["signed_correlation"][f"r_{a}"] for a in cue.get("contact_axes", [])]
     return {
-        "onset_median_s": cue["timing"]["onset"]["median_s"],
         "in_contact_r": cue["fidelity"]["r"],
+        "signed_r_min": (None if not signed or any(r is None for r in signed)
+                         else min(signed)),
+        "angle_median_deg": cue["direction"]["angle_median_deg"],
+        "onset_median_s": cue["timing"]["onset"]["median_s"],
+        "release_median_s": cue["timing"]["release"]["median_s"],
         "share_at_cap": cue["fidelity"]["share_at_cap"],
         "free_motion_rms_N": cue["free_motion"]["rms_N"],
-        "passivity_min_energy_J": passivity_min_energy_J,
         "weight_span_N": weight["span_N"] if weight else None,
+        "passivity_min_axis_J": (min(a["min_energy_J"] for a in passivity["per_axis"].values())
+                                 if passivity else None),
     }
 
 
@@ -273,29 +316,38 @@ def _num(x: float | None, digits: int = 2) -> str:
 
 
 def format_cue(cue: dict, weight: dict | None = None) -> list[str]:
-    """The cue figures as summary lines."""
-    s, t, f, m, lag = (cue[k] for k in ("signed_correlation", "timing", "fidelity",
-                                         "free_motion", "lag"))
+    """The cue figures as summary lines, each with the samples it rests on."""
+    s, t, f, m, lag, d = (cue[k] for k in ("signed_correlation", "timing", "fidelity",
+                                            "free_motion", "lag", "direction"))
     p = cue["params"]
     lag_note = (" — ON THE BOUND of the search window: the true lag lies outside it"
                 if lag["at_bound"] else "")
+    fidelity = (f"r {_num(f['r'])} over {f['samples_used']} samples "
+                f"({f['samples_used'] / p['fs']:.2f} s), slope "
+                f"{_num(f['slope_N_per_N'], 3)} N/N below the cap"
+                if f["r"] is not None else f"r — ({f.get('r_reason') or 'undefined'})")
+    angle = (f"{_num(d['angle_median_deg'], 0)}° median, {_num(d['angle_p95_deg'], 0)}° p95 "
+             f"over {d['samples']} samples" if d["angle_median_deg"] is not None
+             else f"— ({d['reason']})")
     lines = [
         f"  cue direction (robot base frame): signed r x {_num(s['r_x'])}, y {_num(s['r_y'])}, "
-        f"z {_num(s['r_z'])}; pooled {_num(s['r_pooled'])}",
+        f"z {_num(s['r_z'])}; pooled {_num(s['r_pooled'])}; contact on "
+        f"{', '.join(cue['contact_axes']) or 'no axis'}; angle to the contact {angle}",
         f"  cue timing over {t['events']} contact events (contact > {p['contact_on']:g} N → "
         f"rendered > {p['rendered_on']:g} N): onset median {_ms(t['onset']['median_s'])}, "
         f"max {_ms(t['onset']['max_s'])}, {t['onset']['missed']} missed; release median "
         f"{_ms(t['release']['median_s'])}, max {_ms(t['release']['max_s'])}",
-        f"  in contact up to {p['proportional_up_to']:g} N: r {_num(f['r'])}, slope "
-        f"{_num(f['slope_N_per_N'], 3)} N/N below the cap; {_pct(f['share_at_cap'])} at the "
-        f"{p['cap']:g} N cap ({_pct(f['share_at_cap_all'])} of all contact, which peaks at "
-        f"{f['contact_max_N']:.0f} N)",
+        f"  in contact up to {p['proportional_up_to']:g} N: {fidelity}; "
+        f"{_pct(f['share_at_cap'])} at the {p['cap']:g} N cap ({_pct(f['share_at_cap_all'])} of "
+        f"all contact, which peaks at {f['contact_max_N']:.0f} N)",
         f"  free motion ({m['samples']} non-contact samples): rms {_num(m['rms_N'])} N, p95 "
         f"{_num(m['p95_N'])} N; rms {_num(m['rms_away_N'])} N more than "
         f"{p['settle_s'] * 1e3:.0f} ms from contact",
         f"  lag: best {_ms(lag['lag_s'])} (pooled r {_num(lag['r'])}) in "
         f"[{lag['window_s'][0] * 1e3:.0f}, {lag['window_s'][1] * 1e3:.0f}] ms{lag_note}",
     ]
+    if cue.get("reflex"):
+        lines.append(f"  FOLLOWER STOPPED: {cue['reflex']}")
     if weight is not None:
         step = weight["min_step_kg"]
         lines.append(

@@ -22,14 +22,18 @@ from acef.assembly.cue import (
     cue_params,
     format_cue,
     format_targets,
+    leader_passivity,
+    reflex_note,
     run_payloads,
     target_values,
+    touch_clearance,
 )
 from acef.assembly.runlog import CONTACT_WINDOW_S, RunLog, run_scenario
 from acef.feedback.spring import FeedbackConfig
 from acef.metrics.cue import AXES, cue_report
 from acef.metrics.stability import stability_report
 from acef.robots.registry import get_spec
+from acef.sim.model_error import ModelError
 from acef.teleop.clock import RateClock
 from acef.view import Status, open_view
 from acef.view.web import LOOPBACK
@@ -53,10 +57,10 @@ def demo_plan(seconds: float = NOMINAL_SECONDS, clearance: float = 0.0):
         mm = np.array([0.0, 0.0, 0.001])
         steps = [
             (1.0, home, "rest"),
-            (1.5, c + 10 * mm, "approach"),
+            (1.5, c + 5 * mm, "approach"),
             (1.0, c - 1 * mm, "contact"),
-            (1.0, c - 5 * mm, "press"),
-            (2.0, c + 0.5 * side - 2 * mm, "drag"),
+            (1.0, c - 8 * mm, "press"),
+            (1.5, c + side - 5 * mm, "drag"),
             (1.0, c + side + up, "lift"),
             (0.6, c - side + up, "fast"),
             (0.6, c + side + up, "fast"),
@@ -71,7 +75,7 @@ def demo_plan(seconds: float = NOMINAL_SECONDS, clearance: float = 0.0):
 def summarise(log: RunLog, wall: float, robot: str, config: FeedbackConfig, fs: float) -> dict:
     """The run's cue figures (`cue`), the ablation's (`stability`) and the loop's timing."""
     contact = log.sensed_contact(fs)
-    params = cue_params(config)
+    params = cue_params(config, get_spec(robot).contact_limit)
     contact_norm = np.linalg.norm(contact, axis=1)
     rendered_norm = np.linalg.norm(log.rendered_force, axis=1)
     in_contact = contact_norm > params.contact_on
@@ -177,13 +181,17 @@ def run_demo(
     view: str = "auto",
     view_host: str = LOOPBACK,
     view_port: int = 0,
+    model_error: ModelError | None = None,
 ) -> dict:
     """The scored demo; `hand_input="glove"` closes a dexterous hand through the glove; with a
-    view (`--view web|native`) it runs in real time, to be watched."""
+    view (`--view web|native`) it runs in real time, to be watched. The follower's contact
+    estimator is as wrong as a real arm's unless `model_error` says otherwise (`EXACT`: the
+    upper bound), and its collision reflex is armed at the robot's contact limit."""
     spec = get_spec(robot)
     config = feedback or FeedbackConfig()
-    with build_sim_teleop(spec, ScriptedPlan(demo_plan(seconds)), feedback=config,
-                          hand_input=hand_input) as system:
+    plan = demo_plan(seconds, touch_clearance(spec))
+    with build_sim_teleop(spec, ScriptedPlan(plan), feedback=config, hand_input=hand_input,
+                          model_error=model_error, reflex=True) as system:
         live = open_view(view, system.loop, system.follower, person=False, host=view_host,
                          port=view_port, status=Status(mode=f"acef demo: {spec.name}, simulated "
                                                        "operator on the simulated leader"))
@@ -197,13 +205,16 @@ def run_demo(
                 live.hold("demo done: measuring the cue's weight response and writing the "
                           "summary (the view closes when acef demo ends)")
             summary = summarise(log, wall, spec.name, config, 1.0 / system.loop.dt)
+            summary["passivity"] = leader_passivity(log, 1.0 / system.loop.dt)
+            summary["reflex"] = reflex_note(system)
+            summary["contact_source"] = system.follower.contact_source
             telemetry = system.loop.telemetry()
             summary["stages"] = telemetry.pop("stages")
             summary["loop"] = telemetry
-            summary["cue"]["weight"] = run_payloads(CueSetup(robot, feedback=config))
+            summary["cue"]["weight"] = run_payloads(CueSetup(robot, feedback=config,
+                                                             model_error=model_error))
             summary["targets"] = check_targets(target_values(
-                summary["cue"], summary["cue"]["weight"],
-                summary["stability"]["passivity_min_energy_J"]))
+                summary["cue"], summary["cue"]["weight"], summary["passivity"]))
             if out is not None:
                 out.mkdir(parents=True, exist_ok=True)
                 (out / "summary.json").write_text(json.dumps(summary, indent=2))
@@ -216,17 +227,29 @@ def run_demo(
 
 def format_summary(summary: dict) -> str:
     s = summary
+    mode = s["params"]["mode"]
+    how = (f"velocity term {s['velocity_term']}" if mode == "paper"
+           else f"contact estimate: {s.get('contact_source', '—')}")
     return "\n".join([
-        f"robot {s['robot']}  feedback {'on' if s['feedback'] else 'off'}  "
-        f"velocity term {s['velocity_term']}",
+        f"robot {s['robot']}  feedback {'on' if s['feedback'] else 'off'}  cue {mode} ({how})",
         *format_cue(s["cue"], s["cue"].get("weight")),
-        f"  passivity observer: min energy {s['stability']['passivity_min_energy_J']:.2g} J",
+        passivity_line(s.get("passivity") or {"min_energy_J":
+                                              s["stability"]["passivity_min_energy_J"]}),
+        *([f"  FOLLOWER STOPPED: {s['reflex']}"] if s.get("reflex") else []),
         *([format_targets(s["targets"])] if "targets" in s else []),
         f"  tick median {s['tick_us_median']:.0f} µs, p99 {s['tick_us_p99']:.0f} µs, "
         f"real-time factor {s['realtime_factor']:.2f} at {s['params']['rate_hz']:.0f} Hz "
         f"({s['wall_realtime_factor']:.2f} with the demo's logging)",
         loop_line(s["loop"]),
     ])
+
+
+def passivity_line(passivity: dict) -> str:
+    """The leader port's passivity observer: its lowest energy, per axis where known."""
+    axes = passivity.get("per_axis")
+    per = ("; per axis " + ", ".join(f"{a} {v['min_energy_J'] * 1e3:.2f}"
+                                     for a, v in axes.items()) + " mJ") if axes else ""
+    return f"  passivity observer: min energy {passivity['min_energy_J'] * 1e3:.2f} mJ{per}"
 
 
 def loop_line(loop: dict) -> str:

@@ -31,6 +31,7 @@ import time
 import numpy as np
 
 from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.cue import touch_clearance
 from acef.assembly.demo import demo_plan
 from acef.errors import DeviceError
 from acef.link.client import LinkFollower
@@ -168,7 +169,8 @@ def _pull_cables(spec: RobotSpec, server: _Server) -> dict:
 
 def _press(spec: RobotSpec, link: LinkFollower | None) -> dict:
     """The demo's approach and press in real time; the onset of the cue and the loop's misses."""
-    system = build_sim_teleop(spec, ScriptedPlan(demo_plan()), drive=link)
+    system = build_sim_teleop(spec, ScriptedPlan(demo_plan(clearance=touch_clearance(spec))),
+                              drive=link)
     loop = system.loop
     loop.clock = RateClock(1.0 / loop.dt, realtime=True)
     n = round(PRESS_S / loop.dt)

@@ -32,6 +32,7 @@ class RunLog:
     tick_s: np.ndarray
     q_target: np.ndarray  # the follower's joint targets and joint angles, (N, dof)
     q: np.ndarray
+    contact_estimate: np.ndarray  # the follower's own estimate of `contact_force` (N, 3)
 
     def sensed_contact(self, fs: float) -> np.ndarray:
         """The true contact force as a 50 Hz force sensor reads it: each sample the average
@@ -59,7 +60,7 @@ def run_scenario(system: SimTeleop, seconds: float,
     loop, rig = system.loop, system.rig
     n = round(seconds / loop.dt)
     cols = {name: np.zeros((n, 3)) for name in (
-        "rendered", "felt", "contact", "delta", "tip", "ee", "torque")}
+        "rendered", "felt", "contact", "delta", "tip", "ee", "torque", "estimate")}
     factor, stamps, work, labels = np.zeros(n), np.zeros(n), np.zeros(n), []
     dof = system.follower.q.size
     q_target, q = np.zeros((n, dof)), np.zeros((n, dof))
@@ -72,6 +73,7 @@ def run_scenario(system: SimTeleop, seconds: float,
         cols["rendered"][i] = system.workspace.direction_to_robot(tick.feedback.force)
         cols["felt"][i] = system.workspace.direction_to_robot(system.operator.hand.felt_force)
         cols["contact"][i] = system.contact.on_robot(system.follower.data)
+        cols["estimate"][i] = system.follower.contact_force()
         cols["delta"][i] = tick.feedback.delta_ee
         cols["tip"][i] = tick.tip
         cols["ee"][i] = tick.ee
@@ -85,5 +87,6 @@ def run_scenario(system: SimTeleop, seconds: float,
     log = RunLog(
         stamps, np.array(labels), cols["rendered"], cols["felt"], cols["contact"], factor,
         cols["delta"], cols["tip"], cols["ee"], cols["torque"], work, q_target, q,
+        cols["estimate"],
     )
     return log, wall

@@ -26,6 +26,7 @@ import contextlib
 import numpy as np
 
 from acef.assembly.builder import Plan, RobotWaypoints, ScriptedPlan, SimTeleop, build_sim_teleop
+from acef.assembly.cue import touch_clearance
 from acef.assembly.demo import demo_plan
 from acef.errors import InputError
 from acef.feedback.spring import FeedbackConfig
@@ -143,7 +144,8 @@ def run_teleop(
             if plan is None and real is not None and real.table_top_in_base is None:
                 system = sim_operator_on(real, spec, feedback)  # a real robot
             else:
-                system = build_sim_teleop(spec, ScriptedPlan(plan or demo_plan()),
+                plan = plan or demo_plan(clearance=touch_clearance(spec))
+                system = build_sim_teleop(spec, ScriptedPlan(plan),
                                           feedback=feedback, device=leader_type, drive=real)
             loop = system.loop
             loop.clock = RateClock(1.0 / loop.dt, realtime=True)

@@ -16,7 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.cue import touch_clearance
 from acef.assembly.demo import demo_plan
+from acef.robots.registry import get_spec
 from acef.teleop.clock import RateClock
 from acef.view.live import LiveView
 
@@ -33,7 +35,8 @@ def _browse(url: str, drawn: threading.Event, done: threading.Event) -> None:
 
 
 def run_condition(condition: str, seconds: float, robot: str = "panda") -> dict:
-    system = build_sim_teleop(robot, ScriptedPlan(demo_plan(seconds)))
+    spec = get_spec(robot)
+    system = build_sim_teleop(spec, ScriptedPlan(demo_plan(seconds, touch_clearance(spec))))
     loop = system.loop
     loop.clock = RateClock(1.0 / loop.dt, realtime=True)
     live = LiveView("web", loop, system.follower) if condition != "none" else None

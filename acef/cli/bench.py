@@ -229,7 +229,7 @@ def _feedback_options(p: argparse.ArgumentParser) -> None:
 
 
 def _feedback(args: argparse.Namespace) -> tuple[str, Any, str]:
-    from acef.assembly.cue import CueSetup, format_cue, format_targets
+    from acef.assembly.cue import CueSetup
     from acef.errors import InputError
     from acef.experiments import cue_study
 
@@ -240,18 +240,12 @@ def _feedback(args: argparse.Namespace) -> tuple[str, Any, str]:
                              "--save")
         study = cue_study.run_study(setup.robot, setup)
         return "feedback-study", study, cue_study.format_markdown(study)
-    result = cue_study.evaluate(setup, ceiling=True, demo_seconds=args.seconds)
-    lines = [f"force cue on {setup.robot}: " + ", ".join(
-        f"{k}={v}" for k, v in result["setup"]["feedback"].items())]
-    for name in ("demo", "press_hold_release"):
-        report = result[name]
-        lines += [f"{name}:", *format_cue(report, result["payloads"] if name == "demo" else None),
-                  f"  passivity observer: min energy {report['passivity']['min_energy_J']:.2g} J",
-                  format_targets(result["targets"][name])]
-    stage = result["demo"]["stages"]["feedback"]
-    lines.append(f"feedback stage: median {stage['median_us']:.1f} µs, p99 "
-                 f"{stage['p99_us']:.1f} µs")
-    return "feedback", result, "\n".join(lines)
+    result = cue_study.compare(setup, demo_seconds=args.seconds)
+    stages = {label: v["demo"]["stages"]["feedback"]["median_us"]
+              for label, v in result["variants"].items()}
+    text = cue_study.compare_markdown(result) + "\nfeedback stage, median: " + ", ".join(
+        f"{label.split(' (')[0]} {us:.1f} µs" for label, us in stages.items())
+    return "feedback", result, text
 
 
 def _real_cue_options(p: argparse.ArgumentParser) -> None:
@@ -288,8 +282,10 @@ BENCHES: dict[str, Bench] = {
              _view_options),
     "real-cue": ("the force cue through a real robot's adapter on its emulator vs the "
                  "physics (touch plan, real time)", _real_cue, _real_cue_options),
-    "feedback": ("the force cue on the demo, press-hold-release and payloads (--study: "
-                 "the parameter study)", _feedback, _feedback_options),
+    "feedback": ("the force cue's modes side by side (observer, its exact-model upper bound, "
+                 "the paper's) and what they must beat, on the demo, press-hold-release and "
+                 "payloads (--study: the paper cue's parameter study)", _feedback,
+                 _feedback_options),
     "link": ("the leader-robot link on loopback: round trip, rate, cue onset vs in-process",
              _link, _link_options),
     "stalls": ("how often this machine stalls a busy thread on the loop's CPU: the floor "

@@ -203,47 +203,9 @@ def real_cue_table(rows: list[dict[str, Any]]) -> str:
 
 
 def feedback_table(r: dict[str, Any]) -> str:
-    names = ("demo", "press_hold_release")
+    from acef.experiments.cue_study import compare_markdown
 
-    def cells(fn: Callable[[dict[str, Any]], str]) -> list[str]:
-        return [fn(r[n]) for n in names]
-
-    def sec(x: float | None) -> str:
-        return "n/a" if x is None else f"{x * 1e3:.0f} ms"
-
-    w = r["payloads"]
-    rows = [
-        ["signed r x / y / z (pooled)"] + cells(lambda c: " / ".join(
-            _num(c["signed_correlation"][k]) for k in ("r_x", "r_y", "r_z"))
-            + f" ({_num(c['signed_correlation']['r_pooled'])})"),
-        ["onset median / max (events)"] + cells(lambda c: f"{sec(c['timing']['onset']['median_s'])}"
-                                                f" / {sec(c['timing']['onset']['max_s'])} "
-                                                f"({c['timing']['events']})"),
-        ["release median / max"] + cells(lambda c: f"{sec(c['timing']['release']['median_s'])}"
-                                         f" / {sec(c['timing']['release']['max_s'])}"),
-        ["in-contact r, slope (below the cap)"] + cells(
-            lambda c: f"{_num(c['fidelity']['r'])}, {_num(c['fidelity']['slope_N_per_N'], '.4f')}"
-                      " N/N"),
-        ["share of in-contact samples at the cap"] + cells(
-            lambda c: "n/a" if c["fidelity"]["share_at_cap"] is None
-            else f"{100 * c['fidelity']['share_at_cap']:.0f} %"),
-        ["free-motion rms / p95"] + cells(lambda c: f"{_num(c['free_motion']['rms_N'])} / "
-                                          f"{_num(c['free_motion']['p95_N'])} N"),
-        ["passivity observer, minimum"] + cells(
-            lambda c: f"{c['passivity']['min_energy_J'] * 1e6:.1f} µJ"),
-        ["lag search optimum (pooled r)"] + cells(lambda c: f"{sec(c['lag']['lag_s'])} "
-                                                  f"({_num(c['lag']['r'])})"),
-        [f"payloads {min(w['masses_kg']):g} → {max(w['masses_kg']):g} kg",
-         f"{w['span_N']:.2f} N ({w['slope_N_per_kg']:.2f} N/kg)", ""],
-    ]
-    figures = _rows(["figure", f"demo ({r['setup']['demo_seconds']:g} s)", "PHR"], rows)
-    marks = {True: "met", False: "**missed**", None: "not measured"}
-    keys = list(r["targets"]["demo"])
-    targets = _rows(["target", "demo", "PHR"], [
-        [r["targets"]["demo"][k]["target"]] + [
-            f"{_num(r['targets'][n][k]['value'], '.3g')}: {marks[r['targets'][n][k]['met']]}"
-            for n in names] for k in keys])
-    return f"{figures}\n\n{targets}"
+    return compare_markdown(r)
 
 
 def glove_table(s: dict[str, Any]) -> str:

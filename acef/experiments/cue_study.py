@@ -16,17 +16,23 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from acef.assembly.cue import (
+    TARGETS,
     CueSetup,
     check_targets,
     cue_params,
     leader_passivity,
+    reference_figures,
+    reflex_note,
     run_payloads,
     run_press_hold_release,
     target_values,
+    touch_clearance,
 )
 from acef.assembly.demo import demo_plan
 from acef.assembly.runlog import run_scenario
 from acef.metrics.cue import cue_report
+from acef.sim.follower import SimFollower
+from acef.sim.model_error import EXACT, ModelError
 
 DEMO_SECONDS = 8.0  # as `make demo`
 # The defaults before the study (main, 2026-12), kept as a row of the table.
@@ -67,12 +73,14 @@ def setup_with(base: CueSetup, **changes: float) -> CueSetup:
 
 def run_demo_cue(setup: CueSetup, seconds: float = DEMO_SECONDS) -> dict:
     """The demo scenario's cue report and passivity, for any setup."""
-    system = setup.build(demo_plan(seconds))
+    system = setup.build(demo_plan(seconds, touch_clearance(setup.spec())))
     log, _ = run_scenario(system, system.duration)
     fs = 1.0 / system.loop.dt
-    report = cue_report(log.rendered_force, log.sensed_contact(fs), fs,
-                        cue_params(setup.feedback))
+    params = cue_params(setup.feedback, setup.spec().contact_limit)
+    report = cue_report(log.rendered_force, log.sensed_contact(fs), fs, params)
     report["passivity"] = leader_passivity(log, fs)
+    report["reflex"] = reflex_note(system)
+    report["references"] = reference_figures(log, fs, params)
     report["stages"] = system.loop.telemetry()["stages"]
     return report
 
@@ -81,22 +89,99 @@ def evaluate(setup: CueSetup, ceiling: bool = False, demo_seconds: float = DEMO_
              ) -> dict[str, Any]:
     """The cue on all three scenarios, with the targets checked on the two with contact."""
     demo = run_demo_cue(setup, demo_seconds)
+    source = SimFollower(setup.spec(), model_error=setup.model_error).contact_source
     press = run_press_hold_release(setup, ceiling=ceiling)
     weight = run_payloads(setup)
     return {
         "setup": {"robot": setup.robot, "scale": setup.scale,
                   "follower_gain": setup.follower_gain, "seed": setup.seed,
                   "feedback": dataclasses.asdict(setup.feedback),
-                  "demo_seconds": demo_seconds},
+                  "model_error": (setup.model_error or ModelError()).as_dict(),
+                  "contact_source": source, "demo_seconds": demo_seconds},
         "demo": demo,
         "press_hold_release": press,
         "payloads": weight,
         "targets": {
-            name: check_targets(target_values(report, weight,
-                                              report["passivity"]["min_energy_J"]))
+            name: check_targets(target_values(report, weight, report["passivity"]))
             for name, report in (("demo", demo), ("press_hold_release", press))
         },
     }
+
+
+# The cue modes `acef bench feedback` compares: label -> (FeedbackConfig changes, model error)
+VARIANTS: dict[str, tuple[dict[str, Any], ModelError | None]] = {
+    "observer (default; estimator as wrong as a real arm's)": ({}, None),
+    "observer, exact model (upper bound)": ({}, EXACT),
+    "paper (Δee spring)": ({"mode": "paper"}, None),
+}
+SCENARIOS = ("demo", "press_hold_release")
+
+
+def compare(base: CueSetup, demo_seconds: float = DEMO_SECONDS,
+            workers: int | None = None) -> dict[str, Any]:
+    """Every cue mode on the demo, press-hold-release and the payloads, and the reference cues
+    made from the default's runs, as rows of target figures (and the full reports)."""
+    setups = [dataclasses.replace(base, feedback=dataclasses.replace(base.feedback, **changes),
+                                  model_error=model_error)
+              for changes, model_error in VARIANTS.values()]
+    with ProcessPoolExecutor(max_workers=workers or min(len(setups), os.cpu_count() or 1)) as pool:
+        results = list(pool.map(_evaluate_at, [(s, demo_seconds) for s in setups]))
+    rows: dict[str, list[dict]] = {}
+    for scenario in SCENARIOS:
+        rows[scenario] = [_target_row(label, target_values(
+            result[scenario], result["payloads"], result[scenario]["passivity"]))
+            for label, result in zip(VARIANTS, results, strict=True)]
+        rows[scenario] += [_target_row(f"{name} (made from the default's run)", values)
+                           for name, values in results[0][scenario]["references"].items()]
+    return {"robot": base.robot, "demo_seconds": demo_seconds, "rows": rows,
+            "variants": dict(zip(VARIANTS, results, strict=True))}
+
+
+def _evaluate_at(args: tuple[CueSetup, float]) -> dict:
+    return evaluate(args[0], demo_seconds=args[1])
+
+
+def _target_row(label: str, values: dict[str, float | None]) -> dict[str, Any]:
+    targets = check_targets(values)
+    met = [t["met"] for t in targets.values()]
+    return {"label": label, "values": values, "met": {k: t["met"] for k, t in targets.items()},
+            "targets_met": sum(m is True for m in met),
+            "targets": sum(m is not None for m in met)}
+
+
+TARGET_COLUMNS = (
+    ("in_contact_r", "in-contact r", lambda v: f"{v:.2f}"),
+    ("signed_r_min", "signed r, worst contact axis", lambda v: f"{v:.2f}"),
+    ("angle_median_deg", "angle (median)", lambda v: f"{v:.0f}°"),
+    ("onset_median_s", "onset", lambda v: f"{v * 1e3:.0f} ms"),
+    ("release_median_s", "release", lambda v: f"{v * 1e3:.0f} ms"),
+    ("share_at_cap", "at cap", lambda v: f"{100 * v:.0f} %"),
+    ("free_motion_rms_N", "free rms", lambda v: f"{v:.2f} N"),
+    ("weight_span_N", "0.1→0.6 kg", lambda v: f"{v:.2f} N"),
+    ("passivity_min_axis_J", "passivity, worst axis", lambda v: f"{v * 1e3:.2f} mJ"),
+)
+
+
+def compare_markdown(result: dict[str, Any]) -> str:
+    """One table per scenario: a row per cue, a column per target (bold: missed)."""
+    lines = []
+    for scenario in SCENARIOS:
+        title = (f"demo ({result['demo_seconds']:g} s)" if scenario == "demo"
+                 else "press-hold-release (2-10 cm/s)")
+        lines += [f"**{title}**, {result['robot']}", "",
+                  "| cue | " + " | ".join(t for _, t, _ in TARGET_COLUMNS) + " | targets met |",
+                  "|---" * (len(TARGET_COLUMNS) + 2) + "|"]
+        for row in result["rows"][scenario]:
+            cells = []
+            for key, _, fmt in TARGET_COLUMNS:
+                value, met = row["values"].get(key), row["met"].get(key)
+                text = "—" if value is None else fmt(value)
+                cells.append(f"**{text}**" if met is False else text)
+            lines.append(f"| {row['label']} | " + " | ".join(cells)
+                         + f" | {row['targets_met']}/{row['targets']} |")
+        lines.append("")
+    lines.append("Targets: " + "; ".join(text for _, _, text in TARGETS.values()) + ".")
+    return "\n".join(lines)
 
 
 def row(label: str, result: dict) -> dict[str, Any]:

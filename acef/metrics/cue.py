@@ -40,6 +40,7 @@ class CueParams:
     merge_gap_s: float = 0.1  # contact gaps shorter than this belong to one event
     min_event_s: float = 0.1  # shorter contacts (a bounce at lift-off) are not events
     settle_s: float = 0.25  # "away from contact": this long after (or before) any event
+    contact_axis_share: float = 0.2  # an axis carries contact at this share of the norm's rms
     min_lag_s: float = -0.05
     max_lag_s: float = 0.5
     min_fidelity_s: float = 0.5  # in-contact r needs this much data below the cap
@@ -333,6 +334,41 @@ def weight_discrimination(
     }
 
 
+def contact_axes(contact: ArrayLike, on: float = 1.0, share: float = 0.2) -> list[str]:
+    """The axes that carry contact: over in-contact samples (|contact| > `on`), an axis whose
+    rms is at least `share` of the contact norm's (a press: z; a drag: z and the drag's axis).
+    The direction targets hold on these; an axis with next to no contact has no sign to get
+    right."""
+    b = _vectors(contact, "contact")
+    norm = _norm(b)
+    inside = norm > on
+    if not inside.any():
+        return []
+    rms = np.sqrt(np.mean(b[inside] ** 2, axis=0))
+    total = float(np.sqrt(np.mean(norm[inside] ** 2)))
+    return [axis for axis, r in zip(AXES, rms, strict=True) if r >= share * total]
+
+
+def reference_cues(rendered: ArrayLike, contact: ArrayLike,
+                   params: CueParams | None = None) -> dict[str, FloatArray]:
+    """What a cue must beat, made from the run's own cue so that only one property differs:
+    "on/off" is felt when and where the cue is (same onset, release and direction) but always
+    at 0.97 of the cap, so it says "touching", not "how hard"; "mirrored <axis>" is the cue
+    with one contact-carrying axis flipped, the same magnitudes pointing the wrong way."""
+    p = params or CueParams()
+    a, b = _pair(rendered, contact)
+    norm = _norm(a)
+    felt = norm > p.rendered_on
+    on_off = np.zeros_like(a)
+    on_off[felt] = 0.97 * p.cap * a[felt] / norm[felt, None]
+    out = {"on/off": on_off}
+    for axis in contact_axes(b, p.contact_on, p.contact_axis_share):
+        mirrored = a.copy()
+        mirrored[:, AXES.index(axis)] *= -1.0
+        out[f"mirrored {axis}"] = mirrored
+    return out
+
+
 def cue_report(rendered: ArrayLike, contact: ArrayLike, fs: float,
                params: CueParams | None = None) -> dict[str, Any]:
     """Every per-run cue figure for one logged run (both forces in the robot's base frame)."""
@@ -342,6 +378,7 @@ def cue_report(rendered: ArrayLike, contact: ArrayLike, fs: float,
     events = contact_events(cn, fs, p.contact_on, p.merge_gap_s, p.min_event_s)
     return {
         "signed_correlation": signed_correlation(a, b),
+        "contact_axes": contact_axes(b, p.contact_on, p.contact_axis_share),
         "timing": onset_release(_norm(a), cn, fs, events, p.rendered_on),
         "fidelity": in_contact_fidelity(a, b, p.cap, p.contact_on, p.proportional_up_to,
                                         p.cap_margin, fs=fs, min_s=p.min_fidelity_s),

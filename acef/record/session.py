@@ -38,6 +38,7 @@ from acef.assembly.builder import (
     TaskOperator,
     build_sim_teleop,
 )
+from acef.assembly.cue import touch_clearance
 from acef.assembly.demo import NOMINAL_SECONDS, demo_plan
 from acef.assembly.outcome import Progress, failure_cause
 from acef.assembly.trial import run_trial
@@ -390,10 +391,11 @@ def _viewed(on_event: Callable[[str, Any], None] | None, live: Any
     return notify
 
 
-def varied_plan(rng: np.random.Generator) -> Plan:
-    """The demo plan with this episode's variation: where it touches down (±3 cm in x and y),
-    how deep it presses (±3 mm), which way it drags and its pace (±10%)."""
-    base = demo_plan(NOMINAL_SECONDS)
+def varied_plan(rng: np.random.Generator, clearance: float = 0.0) -> Plan:
+    """The demo plan (depths from the surface `clearance` above the table top) with this
+    episode's variation: where it touches down (±3 cm in x and y), how deep it presses
+    (±3 mm), which way it drags and its pace (±10%)."""
+    base = demo_plan(NOMINAL_SECONDS, clearance)
     shift = np.array([*rng.uniform(-0.03, 0.03, 2), rng.uniform(-0.003, 0.003)])
     flip = np.array([1.0, rng.choice([-1.0, 1.0]), 1.0])
     pace = rng.uniform(0.9, 1.1)
@@ -457,7 +459,7 @@ def episode_system(
     if who == "script":
         rng = np.random.default_rng(seed)
         task_plan = getattr(task_obj, TASK_PLAN_ATTR, None)
-        plan = varied_plan(rng) if task_plan is None else (
+        plan = varied_plan(rng, touch_clearance(spec)) if task_plan is None else (
             lambda home, table: task_plan(home, table, rng))
         system = build_sim_teleop(spec, ScriptedPlan(plan), task_obj, feedback=feedback,
                                   seed=seed, portable=True, hand_input=hand_input)

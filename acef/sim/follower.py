@@ -3,9 +3,10 @@
 Like a real arm it estimates the force the world exerts on it from its own motion and torques
 (a momentum observer on the spec's nominal model, `acef.feedback.observer`), never from the
 simulator's contact data; by default the plant differs from that model as a real arm's does
-(`acef.sim.model_error`). And like a real arm it can stop at a contact threshold: with
-`reflex_N` set, an estimate above it trips a reflex, after which the arm holds where it was
-and ignores commands until `reset` (a Panda's `cartesian_reflex`).
+(`acef.sim.model_error`). And like a real arm it has a collision reflex at its spec's
+`contact_limit`: the first estimate above it is kept (`reflex`, so a scenario can say it would
+have tripped a real arm); with `stop_on_reflex` the arm then holds where it was and ignores
+commands until `reset`, as a Panda does after a `cartesian_reflex`.
 """
 
 from __future__ import annotations
@@ -60,14 +61,17 @@ def check_gain_stability(
 
 
 class Reflex:
-    """A tripped contact reflex: when (simulated s), how hard (N) and the threshold (N)."""
+    """A contact reflex: when (simulated s), how hard (N), the threshold (N), and whether the
+    arm stopped for it or only would have (reflex disarmed)."""
 
-    def __init__(self, time: float, force: float, threshold: float):
-        self.time, self.force, self.threshold = time, force, threshold
+    def __init__(self, time: float, force: float, threshold: float, stopped: bool):
+        self.time, self.force, self.threshold, self.stopped = time, force, threshold, stopped
 
     def __str__(self) -> str:
+        what = ("the arm stopped and holds" if self.stopped
+                else "a real arm's reflex would have stopped it (disarmed here)")
         return (f"contact reflex at t = {self.time:.2f} s: estimated contact {self.force:.0f} N "
-                f"over the {self.threshold:g} N threshold; the arm stopped and holds")
+                f"over the {self.threshold:g} N limit; {what}")
 
 
 class SimFollower:
@@ -87,7 +91,7 @@ class SimFollower:
         substeps: int = 1,
         model_error: ModelError | None = None,
         observer: ObserverConfig | None = None,
-        reflex_N: float | None = None,
+        stop_on_reflex: bool = False,
         seed: int = 0,
     ):
         if substeps < 1:
@@ -117,9 +121,7 @@ class SimFollower:
                                          observer or ObserverConfig(friction_bound=bound))
         self._noise = np.random.default_rng(seed)
         self._tau = np.zeros(spec.dof)
-        if reflex_N is not None and not (np.isfinite(reflex_N) and reflex_N > 0):
-            raise InputError(f"reflex threshold must be a positive force (N), got {reflex_N}")
-        self.reflex_N = reflex_N
+        self.stop_on_reflex = stop_on_reflex
         self.reflex: Reflex | None = None
         self._held = np.zeros(spec.dof)
         self.reset()
@@ -183,9 +185,9 @@ class SimFollower:
         self, q_target: np.ndarray, qd_target: np.ndarray, qdd_target: np.ndarray | None = None
     ) -> None:
         """One control period under the soft controller, recomputed at every physics step with
-        M and bias fresh from mj_step1; then the contact estimate (and the reflex, if armed).
+        M and bias fresh from mj_step1; then the contact estimate and the reflex check.
         After a reflex the arm holds where it stopped."""
-        if self.reflex is not None:
+        if self.reflex is not None and self.reflex.stopped:
             q_target, qd_target, qdd_target = self._held, np.zeros_like(self._held), None
         self._tau[:] = 0.0
         for _ in range(self.substeps):
@@ -206,10 +208,11 @@ class SimFollower:
         if e.velocity_noise:
             qd += self._noise.normal(0.0, e.velocity_noise, qd.size)
         force = self.observer.update(self.q, qd, tau)
-        if self.reflex_N is not None and self.reflex is None:
+        if self.reflex is None:
             size = float(np.sqrt(force @ force))
-            if size > self.reflex_N:
-                self.reflex = Reflex(float(self.data.time), size, self.reflex_N)
+            if size > self.spec.contact_limit:
+                self.reflex = Reflex(float(self.data.time), size, self.spec.contact_limit,
+                                     self.stop_on_reflex)
                 self._held = self.q
 
     def contact_force(self) -> np.ndarray:
