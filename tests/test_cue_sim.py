@@ -1,6 +1,9 @@
-"""The force cue in the closed loop: it points the way the contact pushes, comes early, grows
-with the press, stays off in free motion and is passive. These fail if the cue's sign, onset
-or proportionality regresses (e.g. a mirrored map, the old quadratic onset, an on/off cue)."""
+"""The force cue in the closed loop, the real loop on the simulated follower with its estimator
+as wrong as a real arm's: the default (observer) cue meets issue 24's targets on press-hold-
+release, beats the cues that would fool a weaker metric (an on/off indicator and a mirrored
+copy made from its own run), beats the paper's Δee cue, points the right way in x and y when
+the hand drags across the table, and grows with a payload. These fail if the estimate, the
+map or its sign regresses."""
 
 from __future__ import annotations
 
@@ -10,87 +13,97 @@ import numpy as np
 import pytest
 
 from acef.assembly.cue import (
-    PASSIVITY_TOLERANCE_J,
     CueSetup,
     crossing_duration,
-    press_hold_release_plan,
+    cue_params,
     run_payloads,
+    run_press_hold_release,
     touch_clearance,
 )
 from acef.assembly.runlog import run_scenario
 from acef.feedback import FeedbackConfig
+from acef.metrics.cue import cue_report
 
 
 @pytest.fixture(scope="module")
-def pressed():
-    """The press-hold-release scenario with acef's defaults: its log and cue report."""
-    from acef.assembly.cue import cue_params, leader_passivity, onset_by_speed
-    from acef.metrics.cue import cue_report
+def observer():
+    return run_press_hold_release(CueSetup())
 
+
+@pytest.fixture(scope="module")
+def paper():
+    return run_press_hold_release(CueSetup(feedback=FeedbackConfig(mode="paper")))
+
+
+def test_press_hold_release_meets_the_targets(observer):
+    fidelity, timing = observer["fidelity"], observer["timing"]
+    # only the impact of a 10 cm/s touch-down can pass the Panda's 40 N contact limit
+    assert observer["reflex"] is None or observer["reflex_during"] == "press 10 cm/s"
+    assert timing["events"] == 6 and timing["onset"]["missed"] == 0
+    assert fidelity["r"] >= 0.85 and fidelity["samples_used"] >= 500, fidelity
+    assert fidelity["share_at_cap"] <= 0.10
+    assert observer["contact_axes"] == ["z"]
+    assert observer["signed_correlation"]["r_z"] >= 0.8
+    assert observer["direction"]["angle_median_deg"] <= 20.0
+    assert timing["onset"]["median_s"] <= 0.020 and timing["release"]["median_s"] <= 0.050
+    assert observer["free_motion"]["rms_N"] <= 0.2
+    assert min(a["min_energy_J"] for a in observer["passivity"]["per_axis"].values()) > -5e-3
+
+
+def test_the_cue_beats_an_on_off_indicator_and_a_mirrored_copy_of_itself(observer):
+    """Same timing and direction as the cue, only the magnitude missing (on/off) or the sign
+    of z flipped (mirrored): the figures that measure those properties tell them apart."""
+    on_off, mirrored = (observer["references"][k] for k in ("on/off", "mirrored z"))
+    r = observer["fidelity"]["r"]
+    assert r > on_off["in_contact_r"] + 0.2, (r, on_off)
+    assert mirrored["signed_r_min"] < 0.0 < observer["signed_correlation"]["r_z"]
+    assert mirrored["angle_median_deg"] > 90.0
+
+
+def test_the_observer_cue_follows_the_force_where_the_papers_does_not(observer, paper):
+    """The paper's cue, Δee through a soft follower, lags and saturates: lower in-contact r
+    and later onsets on the same presses."""
+    assert observer["fidelity"]["r"] > paper["fidelity"]["r"] + 0.1
+    assert paper["timing"]["onset"]["median_s"] > 2 * observer["timing"]["onset"]["median_s"]
+
+
+def drag_plan(clearance: float):
+    """Touch down, drag 6 cm along +x pressing 4 mm, lift; again along +y."""
+    def plan(home: np.ndarray, table: float):
+        c = np.array([home[0] - 0.03, -0.03, table + clearance])
+        up, down = np.array([0.0, 0.0, 0.02]), np.array([0.0, 0.0, -0.004])
+        x, y = np.array([0.06, 0.0, 0.0]), np.array([0.0, 0.06, 0.0])
+        steps = [(1.0, home, "rest"), (1.2, c + up, "hover"), (1.0, c + down, "touch"),
+                 (1.5, c + x + down, "drag +x"), (0.8, c + x + up, "lift"),
+                 (1.0, c + up, "hover"), (1.0, c + down, "touch"),
+                 (1.5, c + y + down, "drag +y"), (0.8, c + y + up, "lift")]
+        return [(d, np.asarray(p, dtype=float), label, 1.0) for d, p, label in steps]
+    return plan
+
+
+def test_dragging_across_the_table_is_felt_against_the_motion_in_x_and_y():
+    """The table's friction pushes the robot back against the drag; the cue must push the
+    hand back too, on that axis (a sign error in x or y pushes it along the drag)."""
     setup = CueSetup()
-    system = setup.build(press_hold_release_plan(clearance=touch_clearance(setup.spec())))
+    system = setup.build(drag_plan(touch_clearance(setup.spec())))
     log, _ = run_scenario(system, system.duration)
     fs = 1.0 / system.loop.dt
-    report = cue_report(log.rendered_force, log.sensed_contact(fs), fs,
-                        cue_params(setup.feedback))
-    report["onset_by_speed"] = onset_by_speed(report, log.label, fs)
-    report["passivity"] = leader_passivity(log, fs)
-    return log, fs, report
-
-
-def test_the_cue_points_the_way_the_table_pushes(pressed):
-    """Up, as the table pushes the robot up (a mirrored cue scores the negative). The impacts
-    at touch-down, ~20 ms spikes of up to 150 N that no tracking-error cue follows, keep r
-    well below 1 on this scenario; the demo's press reaches r_z > 0.9 (test_teleop)."""
-    log, _, report = pressed
-    assert report["signed_correlation"]["r_z"] > 0.3, report["signed_correlation"]
-    assert report["signed_correlation"]["r_pooled"] > 0.2
-    holding = np.char.startswith(log.label.astype(str), "hold")
-    assert log.rendered_force[holding, 2].mean() > 0.2
-
-
-def test_the_cue_is_felt_within_40_ms_of_a_brisk_touch(pressed):
-    _, _, report = pressed
-    by_speed = report["onset_by_speed"]
-    assert set(by_speed) == {"2 cm/s", "5 cm/s", "10 cm/s"}
-    assert by_speed["10 cm/s"] is not None and by_speed["10 cm/s"] <= 0.040, by_speed
-    assert report["timing"]["onset"]["missed"] == 0
-    assert report["timing"]["onset"]["max_s"] < 0.6
-
-
-def test_a_firmer_press_is_felt_as_a_larger_force(pressed):
-    """Per hold: the rendered push-back grows with the contact force, at a gain below the
-    cap (no on/off cue: the firm presses render clearly more than the light ones)."""
-    log, fs, _ = pressed
     contact = log.sensed_contact(fs)
-    holding = np.char.startswith(log.label.astype(str), "hold")
-    idx = np.flatnonzero(holding)
-    pairs = []
-    for seg in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1):
-        tail = seg[len(seg) // 2:]  # settled: the second half of each hold
-        pairs.append((float(contact[tail, 2].mean()), float(log.rendered_force[tail, 2].mean())))
-    pairs.sort()
-    light, firm = pairs[: len(pairs) // 2], pairs[len(pairs) // 2:]
-    assert len(pairs) == 6 and firm[0][0] > 1.5 * light[-1][0], pairs
-    c_light, f_light = np.mean(light, axis=0)
-    c_firm, f_firm = np.mean(firm, axis=0)
-    assert f_light > 0.1 and f_firm > 1.5 * f_light, (light, firm)
-    assert f_firm < 0.98 * FeedbackConfig().max_force
-    gain = (f_firm - f_light) / (c_firm - c_light)
-    assert 0.01 < gain < 0.2, gain
-
-
-def test_free_motion_stays_light_and_the_cue_passive(pressed):
-    _, _, report = pressed
-    assert report["free_motion"]["rms_N"] < 0.3, report["free_motion"]
-    assert report["passivity"]["min_energy_J"] > -PASSIVITY_TOLERANCE_J
+    for axis, label in ((0, "drag +x"), (1, "drag +y")):
+        dragging = (log.label == label) & (np.linalg.norm(contact, axis=1) > 2.0)
+        assert dragging.sum() > 300, label
+        assert contact[dragging, axis].mean() < -1.0  # the premise: friction against +axis
+        assert log.rendered_force[dragging, axis].mean() < -0.1, label
+    report = cue_report(log.rendered_force, contact, fs, cue_params(setup.feedback, 40.0))
+    for axis in ("x", "y", "z"):
+        assert report["signed_correlation"][f"r_{axis}"] > 0.5, report["signed_correlation"]
 
 
 def test_a_heavier_payload_pulls_the_hand_down_harder():
     weight = run_payloads(CueSetup())
     forces = weight["force_N"]
-    assert all(b > a for a, b in itertools.pairwise(forces)), forces
-    assert weight["slope_N_per_kg"] > 0.5
+    assert all(b >= a - 1e-3 for a, b in itertools.pairwise(forces)), forces
+    assert forces[-1] > forces[0] + 0.05 and weight["slope_N_per_kg"] > 0.1, weight
 
 
 def test_the_press_crosses_the_surface_at_the_approach_speed():

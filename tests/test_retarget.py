@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pytest
 
 from acef.retarget import Clutch, OrientationMap, WorkspaceMap, gripper_command
+
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def _rot_z(angle: float) -> np.ndarray:
@@ -83,3 +87,35 @@ def test_gripper_command_from_trigger():
     assert 0.45 < gripper_command(0.5) < 0.5
     assert gripper_command(float("nan")) == 0.0
     assert gripper_command(3.0) == 1.0
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    return 2.0 * math.acos(min(1.0, abs(float(a @ b))))
+
+
+def _about_z(angle: float) -> np.ndarray:
+    return np.array([math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)])
+
+
+def test_the_orientation_target_is_smoothed_against_imu_jitter_but_follows_a_turn():
+    """20 ms at 1 kHz: ±2 mrad of per-sample jitter shrinks several-fold; a 0.3 rad turn of
+    the hand is followed within 100 ms; q and −q (the same rotation) do not jump."""
+    rng = np.random.default_rng(0)
+    raw, smooth = OrientationMap(IDENTITY), OrientationMap(IDENTITY, smoothing_s=0.02, dt=0.001)
+    for omap in (raw, smooth):
+        omap.calibrate(IDENTITY)
+    jitter = {"raw": [], "smooth": []}
+    for _ in range(2000):
+        noisy = IDENTITY + np.concatenate([[0.0], rng.normal(0.0, 0.001, 3)])
+        noisy /= np.linalg.norm(noisy)
+        for name, omap in (("raw", raw), ("smooth", smooth)):
+            jitter[name].append(_angle(omap.target(noisy), IDENTITY))
+    assert np.std(jitter["smooth"][500:]) < np.std(jitter["raw"][500:]) / 3
+    turned = _about_z(0.3)
+    first = smooth.target(turned)
+    assert _angle(first, turned) > 0.25  # not there in one tick
+    for k in range(99):
+        target = smooth.target(-turned if k % 2 else turned)  # the sign flips every sample
+        assert _angle(target, first) < 0.3  # never the long way round
+        first = target
+    assert _angle(target, turned) < 0.3 * 0.01

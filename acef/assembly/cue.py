@@ -173,6 +173,9 @@ def run_press_hold_release(setup: CueSetup | None = None,
     report = cue_report(log.rendered_force, log.sensed_contact(fs), fs,
                         cue_params(setup.feedback, setup.spec().contact_limit))
     report["reflex"] = reflex_note(system)
+    reflex = system.follower.reflex
+    report["reflex_during"] = (None if reflex is None
+                               else str(log.label[min(round(reflex.time * fs), len(log) - 1)]))
     report["references"] = reference_figures(log, fs, cue_params(setup.feedback,
                                                                  setup.spec().contact_limit))
     report["presses"] = [{"approach_m_s": v, "depth_m": d} for v, d in presses]

@@ -7,9 +7,10 @@ step. The rendered cue per tick and the true force (interpolated to the tick's t
 `time.perf_counter` is shared by processes) go through the cue metrics (`acef.metrics.cue`).
 
 Two cue sources per robot, so the figures rank the real thing above what would fool them:
-`torques` / `tcp_force` (the adapter's estimate of the contact force, rendered as a deflection)
-against `tracking` (the paper's cue unchanged: the tracking error alone, which a stiff position
-servo barely has). The Panda's cue is the tracking error of its soft joint impedance (one row).
+`torques` / `tcp_force` / `external` (the adapter's estimate of the contact force, its
+`contact_source`, rendered by the observer cue) against `tracking` (the paper's cue unchanged:
+the tracking error alone, which a stiff position servo barely has; on the Panda, the lag of its
+soft joint impedance).
 
 What talks to what: xArm — the real SDK over TCP to the emulator process (wire level); UR — the
 real RTDE receive interface over TCP, servoJ through the API-level stand-in; Panda — panda-py's
@@ -19,6 +20,7 @@ API on the in-process stand-in (see README "Real robots").
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -38,7 +40,7 @@ MAX_SECONDS = 40.0  # the plan with its pauses; a run never goes on longer
 STALE_S = 0.5  # a shared, loaded host stalls the SDK's report thread past the 0.1 s default
 TRACKING_ONLY = CueConfig(deadband=1e9)  # no contact estimate: the reported TCP is the FK's
 SOURCES = {"xarm6": ("torques", "tracking"), "xarm7": ("torques", "tracking"),
-           "ur5e": ("tcp_force", "tracking"), "panda": ("tracking",)}
+           "ur5e": ("tcp_force", "tracking"), "panda": ("external", "tracking")}
 
 
 @contextlib.contextmanager
@@ -102,7 +104,8 @@ def measure(robot: str, source: str, feedback: FeedbackConfig | None = None,
     if source not in SOURCES.get(robot, ()):
         raise InputError(f"cue source {source!r} on {robot}: valid "
                          f"{', '.join(SOURCES.get(robot, ()))}")
-    feedback = feedback or FeedbackConfig()
+    feedback = dataclasses.replace(feedback or FeedbackConfig(),
+                                   mode="paper" if source == "tracking" else "observer")
     cue = TRACKING_ONLY if source == "tracking" and robot != "panda" else None
     rows: list[tuple[float, ...]] = []
     ended = "plan"

@@ -34,6 +34,9 @@ class RunLog:
     q: np.ndarray
     contact_estimate: np.ndarray  # the follower's own estimate of `contact_force` (N, 3)
 
+    def __len__(self) -> int:
+        return len(self.time)
+
     def sensed_contact(self, fs: float) -> np.ndarray:
         """The true contact force as a 50 Hz force sensor reads it: each sample the average
         of the last 20 ms up to and including it (causal, so the reference never knows a

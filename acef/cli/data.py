@@ -192,7 +192,7 @@ def _record_session(args: argparse.Namespace) -> int:
         results = record_person(
             args.robot, args.input, args.out, args.task, task_options(args), feedback=feedback,
             velocity_term=args.velocity_term, rate_hz=args.record_rate, image_size=size,
-            seed=args.seed, **view)
+            seed=args.seed, cue=args.cue, **view)
         saved = [r for r in results if r.number is not None]
         print(f"committed {len(saved)} episodes to {args.out} "
               f"({sum(bool(r.success) for r in saved)} successes)")
@@ -211,7 +211,7 @@ def _record_session(args: argparse.Namespace) -> int:
             args.robot, args.leader, args.out, args.imu, args.imu_kind, args.calibration,
             feedback=feedback, velocity_term=args.velocity_term, rate_hz=args.record_rate,
             image_size=size, on_event=on_event, accept_slow_usb=args.accept_slow_usb,
-            task=args.task, seed=args.seed, trigger_id=args.trigger_id, **view,
+            task=args.task, seed=args.seed, trigger_id=args.trigger_id, cue=args.cue, **view,
         )
         committed = [r for r in results if r.number is not None]
         print(f"committed {len(committed)} episodes to {args.out} "
@@ -232,7 +232,7 @@ def _record_session(args: argparse.Namespace) -> int:
         args.robot, args.task, args.episodes, args.out, feedback=feedback,
         velocity_term=args.velocity_term, rate_hz=args.record_rate, image_size=size,
         seed=args.seed, max_seconds=args.max_seconds, operator=args.operator,
-        successes=args.successes, hand_input=args.hand,
+        successes=args.successes, hand_input=args.hand, cue=args.cue,
     )
     print(f"measuring the machine's stall floor ({floor.window_s:.0f} s)…", file=sys.stderr)
     figure = floor.measure().figure(summary["loop"], summary["tick_us_median"])

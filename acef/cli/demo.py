@@ -38,6 +38,10 @@ def register(verbs: argparse._SubParsersAction) -> None:
     demo.add_argument("--seed", type=nonneg_int, default=0,
                       help="with --hand glove: the first seed")
     add_view(demo)
+    demo.add_argument("--estimator", choices=["perturbed", "exact"], default="perturbed",
+                      help="how wrong the follower's contact-force estimator is: as a real "
+                           "arm's (perturbed: +10 %% mass, unmodelled friction, noise; the "
+                           "default) or not at all (exact: the upper bound)")
     demo.add_argument("--save", metavar="DIR",
                       help="with --hand glove: also write DIR/glove.json (the trials and their "
                            "provenance) and DIR/glove.md (the README's table), e.g. docs/bench")
@@ -50,8 +54,11 @@ def _demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.hand == "glove":
         return _glove_demo(args, out)
+    from acef.sim.model_error import EXACT
+
     summary = run_demo(args.robot, args.seconds, out, feedback_config(args), view=args.view,
-                       view_host=args.view_host, view_port=args.view_port)
+                       view_host=args.view_host, view_port=args.view_port,
+                       model_error=EXACT if args.estimator == "exact" else None)
     print(format_summary(summary))
     print(f"wrote {out / 'summary.json'} and {out / 'demo.png'}")
     return 0
@@ -69,7 +76,7 @@ def _glove_demo(args: argparse.Namespace, out: Path) -> int:
 
         name = "glove" if args.seed == 0 else f"glove-seed{args.seed}"
         options = {k: getattr(args, k) for k in ("robot", "trials", "seed", "feedback",
-                                                 "velocity_term")}
+                                                 "cue", "velocity_term")}
         for path in save("glove", name, summary, options, args.save):
             print(f"wrote {path}")
     out.mkdir(parents=True, exist_ok=True)

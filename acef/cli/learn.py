@@ -39,6 +39,9 @@ def register(verbs: argparse._SubParsersAction) -> None:
     train.add_argument("--config",
                        help="model size: cpu (default, fits CPU training), paper (the ACT "
                             "paper's size) or tiny (tests); with --resume: the checkpoint's")
+    train.add_argument("--contact", action="store_true",
+                       help="the follower's contact-force estimate (force/contact_estimate) as "
+                            "an input too (never a default)")
     train.add_argument("--force", action=argparse.BooleanOptionalAction,
                        help="the force channels as inputs (default: on when every episode "
                             "was recorded with feedback on)")
@@ -95,6 +98,7 @@ def _train(args: argparse.Namespace) -> int:
     print_json(learn_package().train(
         args.dir, config=args.config, steps=args.steps, out_ckpt=args.out, resume=args.resume,
         log_every=args.log_every, threads=args.threads, device=args.device, force=args.force,
+        contact=args.contact,
         cameras=args.cameras, privileged=args.privileged,
     ))
     return 0

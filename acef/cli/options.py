@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from acef.feedback.factor import VELOCITY_TERMS
-from acef.feedback.spring import FeedbackConfig
+from acef.feedback.spring import CUE_MODES, FeedbackConfig
 
 DEFAULT_FEEDBACK = FeedbackConfig()
 MAX_IMAGE_PX = 480  # the scenes' off-screen framebuffer is 640x480 (`acef.robots.scene`)
@@ -118,13 +118,18 @@ def add_robot(parser: argparse.ArgumentParser, default: str | None = "panda") ->
 def add_feedback(parser: argparse.ArgumentParser, default: str | None = "on") -> None:
     parser.add_argument("--feedback", choices=["on", "off"], default=default,
                         help="the force cue (off: the paper's 'regular' condition)")
+    parser.add_argument("--cue", choices=list(CUE_MODES), default=DEFAULT_FEEDBACK.mode,
+                        help="what the cue renders: observer (the follower's contact-force "
+                             "estimate, the default) or paper (the tracking error through the "
+                             "paper's factor and spring)")
     parser.add_argument("--velocity-term", choices=list(VELOCITY_TERMS),
                         default=DEFAULT_FEEDBACK.velocity_term,
-                        help="h(v) in the feedback factor")
+                        help="h(v) in the paper cue's feedback factor")
 
 
 def feedback_config(args: argparse.Namespace) -> FeedbackConfig:
-    return FeedbackConfig(enabled=args.feedback == "on", velocity_term=args.velocity_term)
+    return FeedbackConfig(enabled=args.feedback == "on", velocity_term=args.velocity_term,
+                          mode=args.cue)
 
 
 def add_hand(parser: argparse.ArgumentParser) -> None:

@@ -133,6 +133,8 @@ def _teleop(args: argparse.Namespace) -> int:
     print(f"{result.ticks} ticks in {result.seconds:.1f} s: {result.rate_hz:.0f} Hz, "
           f"stopped by {result.stopped_by}")
     print(loop_line(result.loop))
+    if result.cue:
+        print(f"  {result.cue}")
     if "link" in result.loop:
         print(link_line(result.loop["link"]))
     for name, value in result.loop["stages"].items():
