@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import inspect
 import json
 import os
@@ -58,34 +57,50 @@ def test_unknown_robot_is_one_clear_error():
 
 
 def test_demo_writes_summary_and_plot(tmp_path):
-    result = acef("demo", "--seconds", "5", "--out", str(tmp_path), "--velocity-term", "abs")
+    result = acef("demo", "--seconds", "5", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     for key in ("cue", "targets", "contact_feedback_mean_N", "tracking_error_mm_p95",
                 "tick_us_median", "tick_us_p99", "realtime_factor", "robot", "velocity_term",
-                "feedback", "params"):
+                "feedback", "params", "passivity", "reflex", "contact_source"):
         assert key in summary
-    for key in ("signed_correlation", "timing", "fidelity", "free_motion", "lag", "weight",
-                "params"):
+    for key in ("signed_correlation", "contact_axes", "direction", "timing", "fidelity",
+                "free_motion", "lag", "weight", "params"):
         assert key in summary["cue"]
-    assert summary["velocity_term"] == "abs" and summary["robot"] == "panda"
-    assert summary["params"]["alpha"] == FeedbackConfig().alpha  # parameters echoed
-    assert summary["contact_feedback_mean_N"] > 0.5
+    assert summary["robot"] == "panda" and summary["params"]["mode"] == "observer"
+    assert summary["params"]["deadband"] == FeedbackConfig().deadband  # parameters echoed
+    assert "perturbed model" in summary["contact_source"]
+    # where the estimate passed the contact limit, the summary says a real arm would stop
+    assert summary["reflex"] is None or "would have stopped" in summary["reflex"]
+    assert summary["contact_feedback_mean_N"] > 0.1
     assert (tmp_path / "demo.png").stat().st_size > 10_000
+    assert "cue observer (contact estimate: momentum observer" in result.stdout
     assert "cue direction" in result.stdout and "onset median" in result.stdout
 
 
-def test_bench_feedback_json_echoes_its_parameters():
+def test_bench_feedback_json_compares_the_cue_modes_and_what_they_must_beat():
+    from acef.experiments.cue_study import VARIANTS
+
     result = acef("bench", "feedback", "--seconds", "5", "--json")
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
-    assert out["setup"]["feedback"] == dataclasses.asdict(FeedbackConfig())
+    assert list(out["variants"]) == list(VARIANTS)
+    modes = [v["setup"]["feedback"]["mode"] for v in out["variants"].values()]
+    assert modes == ["observer", "observer", "paper"]
+    exact = out["variants"]["observer, exact model (upper bound)"]["setup"]["model_error"]
+    assert exact["mass_scale"] == 1.0 and exact["friction_share"] == 0.0
     for scenario in ("demo", "press_hold_release"):
-        assert out[scenario]["params"]["cap"] == FeedbackConfig().max_force
-        assert set(out["targets"][scenario]) >= {"onset_median_s", "free_motion_rms_N"}
-    assert out["payloads"]["masses_kg"] == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
-    assert {"delta_ee", "joint_statics"} <= set(
-        out["press_hold_release"]["estimator_ceiling"])
+        labels = [row["label"] for row in out["rows"][scenario]]
+        assert labels[:3] == list(VARIANTS)
+        assert "on/off (made from the default's run)" in labels
+        assert any(label.startswith("mirrored z") for label in labels)
+        for row in out["rows"][scenario][:3]:
+            assert set(row["values"]) >= {"in_contact_r", "onset_median_s", "weight_span_N"}
+    default = out["variants"][next(iter(VARIANTS))]
+    assert default["payloads"]["masses_kg"] == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    ceiling = default["press_hold_release"]["estimator_ceiling"]
+    assert set(ceiling) == {"delta_ee", "joint_statics", "observer"}
+    assert ceiling["observer"]["in_contact_r"] > ceiling["delta_ee"]["in_contact_r"]
 
 
 def test_record_info_export_replay(tmp_path):

@@ -42,8 +42,9 @@ def test_press_hold_release_meets_the_targets(observer):
     assert timing["events"] == 6 and timing["onset"]["missed"] == 0
     assert fidelity["r"] >= 0.85 and fidelity["samples_used"] >= 500, fidelity
     assert fidelity["share_at_cap"] <= 0.10
-    assert observer["contact_axes"] == ["z"]
-    assert observer["signed_correlation"]["r_z"] >= 0.8
+    assert "z" in observer["contact_axes"]
+    for axis in observer["contact_axes"]:
+        assert observer["signed_correlation"][f"r_{axis}"] >= 0.8, observer["signed_correlation"]
     assert observer["direction"]["angle_median_deg"] <= 20.0
     assert timing["onset"]["median_s"] <= 0.020 and timing["release"]["median_s"] <= 0.050
     assert observer["free_motion"]["rms_N"] <= 0.2

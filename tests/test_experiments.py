@@ -101,6 +101,18 @@ def test_each_condition_runs_its_own_velocity_term(one_trial):
     assert rows["paper"] != rows["before"]
 
 
+def test_the_ablation_runs_the_terms_on_the_paper_cue_and_the_observer_cue_beside_them(one_trial):
+    """The velocity terms exist only in the paper's cue; the observer cue (the default) runs
+    the same sessions once, as its own row: a row run with a paper config would equal one."""
+    result = one_trial
+    assert all(f["feedback"]["mode"] == "paper" for f in result["formulas"].values())
+    assert result["observer"]["feedback"]["mode"] == "observer"
+    free = result["observer"]["per_trial"][0]["free_motion_rms_N"]
+    terms = {t: result["per_trial"]["paper"][t][0]["free_motion_rms_N"] for t in PAPER_TABLE_I}
+    assert all(abs(free - v) > 1e-3 for v in terms.values()), (free, terms)
+    assert "| observer cue (no term) |" in format_markdown(result)
+
+
 def test_ablation_reports_each_metrics_ranking_under_its_parameters(one_trial):
     sens = one_trial["sensitivity"]
     assert set(sens) == set(SENSITIVITY)

@@ -69,8 +69,10 @@ def test_the_operator_feels_the_contact_through_the_cue(cue):
     after = felt[(felt[:, 0] > first) & (felt[:, 0] < first + 0.4), 1]
     assert before.size > 1000 and after.size > 10, ended
     if cue:
-        assert after.max() > 0.5, ended  # contact: the hand is pushed back
-        assert np.percentile(approach, 95) < 0.5 * after.max()  # just before: it is not
+        # contact: the hand is pushed back (the observer cue renders 4 N at the 40 N limit,
+        # so the first 5-10 N of a touch are a few tenths of a newton); just before: it is not
+        assert after.max() > 0.25, ended
+        assert np.percentile(approach, 95) < 0.5 * after.max()
     else:  # the leader's own dynamics only, the same in contact as before it
         assert after.max() < 0.2 and after.max() < before.max() + 0.05
 

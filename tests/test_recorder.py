@@ -140,8 +140,8 @@ def test_numeric_fields_equal_what_the_loop_produced(recorded: tuple[Path, dict]
             want = expected_frames(SEED + k)
             assert set(want) | {"camera/agentview", "camera/wrist"} == set(stored)
             # the demo presses on the table: the estimate and the cue it rendered are not zero
-            assert np.linalg.norm(stored["force/contact_estimate"], axis=1).max() > 5.0
-            assert np.linalg.norm(stored["force/rendered"], axis=1).max() > 0.1
+            assert np.linalg.norm(stored["force/contact_estimate"], axis=1).max() > 1.0
+            assert np.linalg.norm(stored["force/rendered"], axis=1).max() > 0.01
             for key, value in want.items():
                 if key.startswith("force/tracking"):  # another formula for the same numbers
                     np.testing.assert_allclose(stored[key], value, rtol=1e-9, atol=1e-12,

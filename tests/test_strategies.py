@@ -174,10 +174,14 @@ FEEL_SEEDS = range(6)
 
 @pytest.fixture(scope="module")
 def felt_by_seed() -> dict[int, dict]:
-    """Per seed: lift, feel, put back each block until the felt order is noted."""
+    """Per seed: lift, feel, put back each block until the felt order is noted. On the
+    paper's cue: the observer cue's weight span is 0.1 N for 0.5 kg (README, "Measuring the
+    force cue"), under the operator's Weber floor, so there feel tells nothing and every pair
+    goes to the balance."""
     out = {}
     for seed in FEEL_SEEDS:
-        system = _system("box_stacking", "force", seed=seed)
+        system = _system("box_stacking", "force", seed=seed,
+                         feedback=FeedbackConfig(mode="paper"))
         _tick_until(system, lambda s=system: "felt_order" in s.operator.notes, 60.0)
         notes, task = system.operator.notes, system.task
         out[seed] = {"felt": notes["felt_weights_N"], "order": notes["felt_order"],

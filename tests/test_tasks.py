@@ -246,6 +246,7 @@ def test_wipe_ends_when_a_joint_nears_its_limit_and_wipes_nothing_then():
         yaw -= 0.05  # the tool turns clockwise seen from above: joint 7 turns positive
         setup.drive.move(start, yaw=yaw, speed=0.3, settle=0.05)
     assert setup.follower.q[6] >= limit - 0.1
+    setup.drive.move(start, yaw=yaw, speed=0.3, settle=0.05)  # the task updates at 100 Hz
     assert setup.task.failure == "joint limit (joint7)"
     path = np.c_[setup.task.markers, np.full(len(setup.task.markers), WIPE_PRESS)]
     setup.drive.move(path[0], speed=0.03, settle=0.1)

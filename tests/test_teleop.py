@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from acef.assembly.builder import ScriptedPlan, build_sim_teleop
+from acef.assembly.cue import touch_clearance
 from acef.assembly.demo import run_demo
 from acef.feedback import VELOCITY_TERMS, FeedbackConfig
 from acef.robots import get_spec
@@ -44,7 +45,11 @@ def _mean_felt(log, label, last=300):
 
 @pytest.fixture(scope="module")
 def press_log():
-    system = build_sim_teleop(get_spec("panda"), ScriptedPlan(_press_plan([0.01, 0.03, 0.05])))
+    """Three presses 2, 4 and 6 mm below the surface the fingers touch: inside the Panda's
+    40 N contact limit, where the observer cue is proportional."""
+    clearance = touch_clearance(get_spec("panda"))
+    depths = [clearance + d for d in (0.002, 0.004, 0.006)]
+    system = build_sim_teleop(get_spec("panda"), ScriptedPlan(_press_plan(depths)))
     return _run(system, system.duration)
 
 
@@ -111,7 +116,7 @@ def test_loop_is_stable_with_every_velocity_term(term):
     # creeps at a few mm/s, so its cue settles only after ~1.2 s (slowly, without ringing)
     system = build_sim_teleop(
         get_spec("panda"), ScriptedPlan(_press_plan([0.03], hold_s=2.0)),
-        feedback=FeedbackConfig(velocity_term=term),
+        feedback=FeedbackConfig(mode="paper", velocity_term=term),
     )
     log = _run(system, system.duration)
     limit = system.loop.arm.torque_limit

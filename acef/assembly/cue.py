@@ -350,7 +350,7 @@ def format_cue(cue: dict, weight: dict | None = None) -> list[str]:
         f"[{lag['window_s'][0] * 1e3:.0f}, {lag['window_s'][1] * 1e3:.0f}] ms{lag_note}",
     ]
     if cue.get("reflex"):
-        lines.append(f"  FOLLOWER STOPPED: {cue['reflex']}")
+        lines.append(f"  REFLEX: {cue['reflex']}")
     if weight is not None:
         step = weight["min_step_kg"]
         lines.append(

@@ -41,13 +41,16 @@ from acef.view.web import LOOPBACK
 NOMINAL_SECONDS = 10.8
 
 
-def demo_plan(seconds: float = NOMINAL_SECONDS, clearance: float = 0.0):
+def demo_plan(seconds: float = NOMINAL_SECONDS, clearance: float = 0.0,
+              depth: float = 0.005):
     """The demo's plan in the robot frame, stretched to `seconds`; the gripper stays closed.
 
     Depths are taken at the surface the hand touches (`clearance` above the table top:
-    `acef.assembly.cue.touch_clearance`) and stay inside a real arm's envelope: a press 5 mm
-    and a drag 4 mm below the surface load a Panda's soft follower with about 15-25 N,
-    under the 40 N its collision reflex stops at (the demo's follower has that reflex on)."""
+    `acef.assembly.cue.touch_clearance`): the press goes `depth` below it and the drag 5/8 of
+    that, inside a real arm's envelope on the built-in arms (5 mm: 10-25 N on their soft
+    followers, under the 40 N at which a Panda's collision reflex stops; the demo's follower
+    reports when its estimate passes that limit: the touch-down on the xArm 7's stiffer
+    follower and the stick-slip of a finger dragged across the table still do)."""
     k = seconds / NOMINAL_SECONDS
 
     def plan(home: np.ndarray, table: float) -> RobotWaypoints:
@@ -55,12 +58,13 @@ def demo_plan(seconds: float = NOMINAL_SECONDS, clearance: float = 0.0):
         side = np.array([0.0, 0.15, 0.0])
         up = np.array([0.0, 0.0, 0.15])
         mm = np.array([0.0, 0.0, 0.001])
+        down = np.array([0.0, 0.0, depth])
         steps = [
             (1.0, home, "rest"),
-            (1.5, c + 5 * mm, "approach"),
+            (1.5, c + 15 * mm, "approach"),
             (1.0, c - 1 * mm, "contact"),
-            (1.0, c - 8 * mm, "press"),
-            (1.5, c + side - 5 * mm, "drag"),
+            (1.0, c - down, "press"),
+            (1.5, c + side - 0.625 * down, "drag"),
             (1.0, c + side + up, "lift"),
             (0.6, c - side + up, "fast"),
             (0.6, c + side + up, "fast"),
@@ -186,12 +190,13 @@ def run_demo(
     """The scored demo; `hand_input="glove"` closes a dexterous hand through the glove; with a
     view (`--view web|native`) it runs in real time, to be watched. The follower's contact
     estimator is as wrong as a real arm's unless `model_error` says otherwise (`EXACT`: the
-    upper bound), and its collision reflex is armed at the robot's contact limit."""
+    upper bound); the summary says when its estimate passed the robot's contact limit, where a
+    real arm's collision reflex would have stopped it (`reflex`)."""
     spec = get_spec(robot)
     config = feedback or FeedbackConfig()
     plan = demo_plan(seconds, touch_clearance(spec))
     with build_sim_teleop(spec, ScriptedPlan(plan), feedback=config, hand_input=hand_input,
-                          model_error=model_error, reflex=True) as system:
+                          model_error=model_error) as system:
         live = open_view(view, system.loop, system.follower, person=False, host=view_host,
                          port=view_port, status=Status(mode=f"acef demo: {spec.name}, simulated "
                                                        "operator on the simulated leader"))
@@ -235,7 +240,7 @@ def format_summary(summary: dict) -> str:
         *format_cue(s["cue"], s["cue"].get("weight")),
         passivity_line(s.get("passivity") or {"min_energy_J":
                                               s["stability"]["passivity_min_energy_J"]}),
-        *([f"  FOLLOWER STOPPED: {s['reflex']}"] if s.get("reflex") else []),
+        *([f"  REFLEX: {s['reflex']}"] if s.get("reflex") else []),
         *([format_targets(s["targets"])] if "targets" in s else []),
         f"  tick median {s['tick_us_median']:.0f} µs, p99 {s['tick_us_p99']:.0f} µs, "
         f"real-time factor {s['realtime_factor']:.2f} at {s['params']['rate_hz']:.0f} Hz "

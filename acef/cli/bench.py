@@ -232,9 +232,11 @@ def _feedback(args: argparse.Namespace) -> tuple[str, Any, str]:
     from acef.assembly.cue import CueSetup
     from acef.errors import InputError
     from acef.experiments import cue_study
+    from acef.feedback.spring import FeedbackConfig
 
     setup = CueSetup(args.robot)
-    if args.study:
+    if args.study:  # the paper cue's parameters: the study runs that mode
+        setup = CueSetup(args.robot, feedback=FeedbackConfig(mode="paper"))
         if args.save:
             raise InputError("--save keeps one evaluation, not the study; drop --study or "
                              "--save")

@@ -63,11 +63,16 @@ METRICS = (
 TERM_LABELS = {"abs": "\\|v\\|", "v2": "v²", "exp": "exp(v)", "tanh": "tanh(v)"}  # md-escaped
 CONDITIONS = {
     "paper": ("The paper's formula as written: instantaneous follower speed, no peak-hold; "
-              "these are acef's defaults since the cue study (alpha, K, D, v_ref and the cap "
-              "are acef's: the paper gives none)", {"speed_hold_s": 0.0}),
+              "these are acef's paper-cue defaults since the cue study (alpha, K, D, v_ref "
+              "and the cap are acef's: the paper gives none)",
+              {"mode": "paper", "speed_hold_s": 0.0}),
     "before": ("acef's defaults before the cue study: 150 ms speed peak-hold, alpha = 1e4, "
-               "v_ref = 0.02 m/s, D = 4", PREVIOUS),
+               "v_ref = 0.02 m/s, D = 4", {"mode": "paper", **PREVIOUS}),
 }
+# The same sessions under the observer cue (acef's default mode, which has no velocity term):
+# one row beside the terms, so Table I's metrics compare the two cue modes on paired trials.
+OBSERVER_LABEL = ("The observer cue (acef's default: the follower's contact-force estimate, "
+                  "no velocity term) on the same sessions")
 # Each metric's parameter and the values its ranking is recomputed under.
 SENSITIVITY = {
     "hf_energy_ratio": ("cutoff_hz", (2.0, 5.0, 10.0)),
@@ -186,6 +191,7 @@ def run_ablation(robot: str = "panda", trials: int = DEFAULT_TRIALS, seed: int =
     start = time.perf_counter()
     drawn = draw_trials(trials, seed)
     rows: dict[str, dict[str, list[dict]]] = {c: {t: [] for t in TERMS} for c in CONDITIONS}
+    observer: list[dict] = []
     for trial in drawn:
         reference, _ = run_session(robot, FeedbackConfig(enabled=False), trial)
         for condition in CONDITIONS:
@@ -193,6 +199,8 @@ def run_ablation(robot: str = "panda", trials: int = DEFAULT_TRIALS, seed: int =
                 config = config_for(condition, term)
                 log, fs = run_session(robot, config, trial)
                 rows[condition][term].append(run_metrics(log, reference, fs, config))
+        log, fs = run_session(robot, FeedbackConfig(), trial)
+        observer.append(run_metrics(log, reference, fs, FeedbackConfig()))
     tables = {
         c: {t: {key: cell([r[key] for r in runs]) for key, *_ in METRICS}
             for t, runs in by_term.items()}
@@ -209,6 +217,10 @@ def run_ablation(robot: str = "panda", trials: int = DEFAULT_TRIALS, seed: int =
         "formulas": {c: {"label": label, "feedback": config_for(c, "v2").__dict__}
                      for c, (label, _) in CONDITIONS.items()},
         "tables": tables,
+        "observer": {"label": OBSERVER_LABEL, "feedback": FeedbackConfig().__dict__,
+                     "table": {key: cell([r[key] for r in observer]) for key, *_ in METRICS},
+                     "per_trial": [{k: v for k, v in r.items()
+                                    if k not in ("params", "cue_params")} for r in observer]},
         "agreement": {c: agreement(rows[c]) for c in CONDITIONS},
         "sensitivity": sensitivity(rows),
         "conditions": {t: TERM_LABELS[t].replace("\\", "") for t in TERMS},
@@ -320,7 +332,9 @@ def format_markdown(result: dict) -> str:
     lines = [
         f"Ablation on {result['robot']}, {result['trials']} simulated operator(s) (seed "
         f"{result['seed']}), the same operators for every term; {spread}; the paper's Table I "
-        "in brackets. The anomaly is against a feedback-free run of the same motion.",
+        "in brackets. The anomaly is against a feedback-free run of the same motion. The "
+        "terms run the paper's cue (`--cue paper`); the last row of the first table is "
+        + (result["observer"]["label"].lower() if "observer" in result else "absent") + ".",
     ]
     titles = [title for _, title, _, _ in METRICS]
     for condition, (label, _) in CONDITIONS.items():
@@ -333,6 +347,10 @@ def format_markdown(result: dict) -> str:
                      + (f" [{PAPER_TABLE_I[term][i]:g}]" if i < 4 else "")
                      for i, (key, _, _, digits) in enumerate(METRICS)]
             lines.append(f"| {TERM_LABELS[term]} | " + " | ".join(cells) + " |")
+        if condition == "paper" and "observer" in result:
+            cells = [_fmt(result["observer"]["table"][key], digits)
+                     for key, _, _, digits in METRICS]
+            lines.append("| observer cue (no term) | " + " | ".join(cells) + " |")
         lines.append("")
         for key, title, _, _ in METRICS[:4]:
             a = result["agreement"][condition][key]

@@ -120,12 +120,14 @@ SCENARIOS = ("demo", "press_hold_release")
 def compare(base: CueSetup, demo_seconds: float = DEMO_SECONDS,
             workers: int | None = None) -> dict[str, Any]:
     """Every cue mode on the demo, press-hold-release and the payloads, and the reference cues
-    made from the default's runs, as rows of target figures (and the full reports)."""
+    made from the default's runs, as rows of target figures (and the full reports; the
+    default's PHR also scores the signals a cue could be built from: `estimator_ceiling`)."""
     setups = [dataclasses.replace(base, feedback=dataclasses.replace(base.feedback, **changes),
                                   model_error=model_error)
               for changes, model_error in VARIANTS.values()]
     with ProcessPoolExecutor(max_workers=workers or min(len(setups), os.cpu_count() or 1)) as pool:
-        results = list(pool.map(_evaluate_at, [(s, demo_seconds) for s in setups]))
+        results = list(pool.map(_evaluate_at, [(s, demo_seconds, k == 0)
+                                               for k, s in enumerate(setups)]))
     rows: dict[str, list[dict]] = {}
     for scenario in SCENARIOS:
         rows[scenario] = [_target_row(label, target_values(
@@ -137,8 +139,8 @@ def compare(base: CueSetup, demo_seconds: float = DEMO_SECONDS,
             "variants": dict(zip(VARIANTS, results, strict=True))}
 
 
-def _evaluate_at(args: tuple[CueSetup, float]) -> dict:
-    return evaluate(args[0], demo_seconds=args[1])
+def _evaluate_at(args: tuple[CueSetup, float, bool]) -> dict:
+    return evaluate(args[0], ceiling=args[2], demo_seconds=args[1])
 
 
 def _target_row(label: str, values: dict[str, float | None]) -> dict[str, Any]:

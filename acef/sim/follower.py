@@ -118,7 +118,9 @@ class SimFollower:
             self.index.torque_limits)
         bound = tuple(self.model_error.friction(self.index.torque_limits))
         self.observer = MomentumObserver(ArmModel(spec, self.model_error.mass_scale), self.dt,
-                                         observer or ObserverConfig(friction_bound=bound))
+                                         observer or ObserverConfig(
+                                             gain=min(ObserverConfig.gain, 0.5 / self.dt),
+                                             friction_bound=bound))
         self._noise = np.random.default_rng(seed)
         self._tau = np.zeros(spec.dof)
         self.stop_on_reflex = stop_on_reflex
