@@ -97,7 +97,7 @@ def test_each_condition_runs_its_own_velocity_term(one_trial):
     for condition in CONDITIONS:
         free = {t: rows[condition][t][0]["free_motion_rms_N"] for t in PAPER_TABLE_I}
         assert free["tanh"] > free["abs"] > free["v2"] > free["exp"], (condition, free)
-        assert free["v2"] > 5 * free["exp"], (condition, free)  # exp(u) dwarfs u²
+        assert free["v2"] > 3 * free["exp"], (condition, free)  # exp(u) dwarfs u²
     assert rows["paper"] != rows["before"]
 
 

@@ -111,6 +111,7 @@ class MomentumObserver:
         self._normal = np.zeros((6, 6))
         self._rhs = np.zeros(6)
         self._wrench = np.zeros(6)
+        self._jac = np.zeros((6, n))
         self._blend = 1.0 - math.exp(-dt / self.config.smoothing_s)
 
     @property
@@ -121,11 +122,11 @@ class MomentumObserver:
         """Start again from this state (and take a fresh tare)."""
         self._mass, _ = self.arm.momentum_terms(q, qd)
         self._p0 = self._mass @ qd
-        self._qd = np.array(qd, dtype=float)
+        self._qd[:] = qd
         for a in (self._integral, self.residual, self.tare, self._tare_sum, self._bias_sum,
                   self._qdd, self._sliding):
             a[:] = 0.0
-        self.force = np.zeros(3)
+        self.force[:] = 0.0
         self.gravity_scale = 0.0
         self._ticks = 0
 
@@ -137,7 +138,7 @@ class MomentumObserver:
         self._mass = mass
         self.residual = self.config.gain * (mass @ qd - self._p0 - self._integral)
         self._qdd += self._blend * ((qd - self._qd) / self.dt - self._qdd)
-        self._qd = np.array(qd, dtype=float)
+        self._qd[:] = qd
         self._sliding += self._blend * (qd - self._sliding)
         self._ticks += 1
         if self._ticks <= self._tare_ticks:
@@ -148,12 +149,14 @@ class MomentumObserver:
                 self._take_tare()
             return self.force
         model_error = self.tare + self.gravity_scale * (free - mass @ self._qdd)
+        self._factor()
         force = self._at_tcp(self.residual - model_error)
-        slack = float(np.linalg.norm(self._at_tcp(
-            self.friction * np.tanh(np.abs(self._sliding) / self.config.sliding_speed))))
-        size = float(np.sqrt(force @ force))
+        friction = self._at_tcp(
+            self.friction * np.tanh(np.abs(self._sliding) / self.config.sliding_speed))
+        slack = math.sqrt(friction.dot(friction))
+        size = math.sqrt(force.dot(force))
         force *= max(size - slack, 0.0) / size if size > 0.0 else 0.0
-        self.force = self.force + self._blend * (force - self.force)
+        self.force += self._blend * (force - self.force)
         return self.force
 
     def _take_tare(self) -> None:
@@ -166,14 +169,16 @@ class MomentumObserver:
         self.gravity_scale = float(residual @ free) / norm if norm > 1e-12 else 0.0
         self.tare = residual - self.gravity_scale * free
 
+    def _factor(self) -> None:
+        """Cholesky of J·Jᵀ + λ·I at this tick's pose (MuJoCo's: half numpy's cost here)."""
+        self._jac = jac = self.arm.jacobian()
+        np.matmul(jac, jac.T, out=self._normal)
+        self._normal += self._damping
+        mujoco.mju_cholFactor(self._normal, 0.0)
+
     def _at_tcp(self, torque: np.ndarray) -> np.ndarray:
         """The force at the TCP whose Jᵀ best explains this joint torque (damped least
-        squares by MuJoCo's Cholesky: half numpy's cost at this size)."""
-        jac = self.arm.jacobian()
-        normal = self._normal
-        np.matmul(jac, jac.T, out=normal)
-        normal += self._damping
-        mujoco.mju_cholFactor(normal, 0.0)
-        np.matmul(jac, torque, out=self._rhs)
-        mujoco.mju_cholSolve(self._wrench, normal, self._rhs)
+        squares on this tick's factor)."""
+        np.matmul(self._jac, torque, out=self._rhs)
+        mujoco.mju_cholSolve(self._wrench, self._normal, self._rhs)
         return self._wrench[:3].copy()
