@@ -20,6 +20,7 @@ from acef.operator.strategies import SENSES, Strategy, behaviour_for
 from acef.operator.strategies.box_stacking import DOUBT_Z, FELT_FLOOR_N
 from acef.sim.cameras import SceneCameras
 from acef.sim.follower import SimFollower
+from acef.sim.model_error import EXACT
 from acef.sim.tasks import TaskBase, make_task
 
 logging.getLogger("acef.teleop").setLevel(logging.ERROR)  # missed deadlines are not at issue
@@ -174,14 +175,16 @@ FEEL_SEEDS = range(6)
 
 @pytest.fixture(scope="module")
 def felt_by_seed() -> dict[int, dict]:
-    """Per seed: lift, feel, put back each block until the felt order is noted. On the
-    paper's cue: the observer cue's weight span is 0.1 N for 0.5 kg (README, "Measuring the
-    force cue"), under the operator's Weber floor, so there feel tells nothing and every pair
-    goes to the balance."""
+    """Per seed: lift, feel, put back each block until the felt order is noted. What is
+    tested is the operator's rule, so on a cue that carries weight: the paper's, on a plant
+    without the joint friction the estimator does not model. (The observer cue's weight span
+    is 0.1 N for 0.5 kg, README "Measuring the force cue", under the operator's Weber floor;
+    and the plant's static friction also hides a light load from the paper's cue: 3 of 24
+    settled pairs misordered with it here.)"""
     out = {}
     for seed in FEEL_SEEDS:
         system = _system("box_stacking", "force", seed=seed,
-                         feedback=FeedbackConfig(mode="paper"))
+                         feedback=FeedbackConfig(mode="paper"), model_error=EXACT)
         _tick_until(system, lambda s=system: "felt_order" in s.operator.notes, 60.0)
         notes, task = system.operator.notes, system.task
         out[seed] = {"felt": notes["felt_weights_N"], "order": notes["felt_order"],
