@@ -43,9 +43,11 @@ FRICTION_SHARE = 0.01
 FRICTION_MIN_NM = 0.4
 
 
-def friction_bound(torque_limits: np.ndarray) -> np.ndarray:
-    """The default per-joint friction bound (N·m) for joints with these torque limits."""
-    return np.maximum(FRICTION_SHARE * np.asarray(torque_limits, dtype=float), FRICTION_MIN_NM)
+def friction_bound(torque_limits: np.ndarray, share: float = FRICTION_SHARE,
+                   minimum: float = FRICTION_MIN_NM) -> np.ndarray:
+    """Per-joint Coulomb friction (N·m) for joints with these torque limits: `share` of each
+    limit, at least `minimum` (the defaults: the observer's bound)."""
+    return np.maximum(share * np.asarray(torque_limits, dtype=float), minimum)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from acef.errors import InputError
-from acef.feedback.observer import FRICTION_MIN_NM, FRICTION_SHARE
+from acef.feedback.observer import FRICTION_MIN_NM, FRICTION_SHARE, friction_bound
 
 
 @dataclass(frozen=True)
@@ -48,9 +48,7 @@ class ModelError:
 
     def friction(self, torque_limits: np.ndarray) -> np.ndarray:
         """The plant's unmodelled Coulomb friction per joint (N·m)."""
-        if self.friction_share == 0 and self.friction_min == 0:
-            return np.zeros_like(torque_limits)
-        return np.maximum(self.friction_share * np.asarray(torque_limits), self.friction_min)
+        return friction_bound(torque_limits, self.friction_share, self.friction_min)
 
     def label(self) -> str:
         """How a summary names the estimator's model."""
